@@ -1,0 +1,178 @@
+"""The ``pegtube`` command line. Millimetres, degrees and newtons, like the paper.
+
+Every bad input ends with one line on stderr naming the value and what is allowed, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from pegtube.errors import PegtubeError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line, exit code 2, no usage dump."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"pegtube: error: {message}\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return v
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write a file so that a crash never leaves a half-written or emptied file behind."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def _add_parts(p: argparse.ArgumentParser, tilt: bool = True) -> None:
+    g = p.add_argument_group("peg and tube [mm]")
+    g.add_argument("--peg-radius", type=_finite, required=True, metavar="MM", help="peg radius r")
+    g.add_argument("--inner-radius", type=_finite, required=True, metavar="MM",
+                   help="tube inner radius R1")
+    g.add_argument("--outer-radius", type=_finite, required=True, metavar="MM",
+                   help="tube outer radius R2")
+    g.add_argument("--tube-height", type=_finite, default=40.0, metavar="MM",
+                   help="tube height H (default 40)")
+    if tilt:
+        g.add_argument("--tilt", type=_finite, required=True, metavar="DEG",
+                       help="peg tilt from vertical, 0 <= tilt < 45")
+
+
+def _parts(args: argparse.Namespace) -> tuple[Any, Any]:
+    from pegtube.geometry import Peg, Tube
+
+    return Peg(radius_mm=args.peg_radius), Tube(
+        inner_radius_mm=args.inner_radius, outer_radius_mm=args.outer_radius,
+        height_mm=args.tube_height)
+
+
+def _cmd_profile(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pegtube.geometry import depth_profile, hole_direction_deg
+
+    peg, tube = _parts(args)
+    p = depth_profile(peg, tube, args.tilt, args.offset, step_deg=args.step, model=args.model)
+    if args.csv:
+        lines = ["alpha_deg,depth_mm,contact"]
+        lines += [f"{a:.6f},{d:.9f},{c}" for a, d, c in zip(p.alpha_deg, p.depth_mm, p.contact,
+                                                              strict=True)]
+        atomic_write_text(args.csv, "\n".join(lines) + "\n")
+    if args.plot:
+        from pegtube.report.plots import profile_figure, save
+
+        other = None
+        if args.overlay_paper or args.model == "paper":
+            other = depth_profile(peg, tube, args.tilt, args.offset, step_deg=args.step,
+                                  model="paper")
+        exact = p if args.model == "exact" else depth_profile(
+            peg, tube, args.tilt, args.offset, step_deg=args.step)
+        title = (f"r={peg.radius_mm:g} R1={tube.inner_radius_mm:g} R2={tube.outer_radius_mm:g} "
+                 f"mm, tilt {args.tilt:g}°, offset ({args.offset[0]:g}, {args.offset[1]:g}) mm")
+        save(profile_figure(exact, other, title=title,
+                            hole_direction_deg=float(hole_direction_deg(args.offset))), args.plot)
+    if args.json:
+        print(json.dumps({"alpha_deg": p.alpha_deg.tolist(),
+                          "depth_mm": [None if not np.isfinite(d) else float(d)
+                                       for d in p.depth_mm],
+                          "contact": p.contact.tolist()}))
+    elif not args.csv:
+        mins = p.minima()[:2]
+        print(f"model={p.model}  samples={p.alpha_deg.size}  "
+              f"true hole direction={float(hole_direction_deg(args.offset)):.2f} deg")
+        for rank, i in enumerate(mins):
+            print(f"  minimum {rank + 1}: alpha={p.alpha_deg[i]:.2f} deg  "
+                  f"depth={p.depth_mm[i]:.4f} mm  ({p.contact[i]})")
+    return 0
+
+
+def _cmd_safe_offset(args: argparse.Namespace) -> int:
+    from pegtube.geometry import safe_offset
+
+    peg, tube = _parts(args)
+    s = safe_offset(peg, tube, args.tilt)
+    if args.json:
+        print(json.dumps({"paper_mm": s.paper_mm, "exact_mm": s.exact_mm}))
+    else:
+        print(f"safe offset, paper eq. (20): {s.paper_mm:.4f} mm")
+        print(f"safe offset, exact model:    {s.exact_mm:.4f} mm")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``pegtube`` parser with all subcommands."""
+    parser = _Parser(prog="pegtube", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("profile", help="depth profile of one revolution")
+    _add_parts(p)
+    p.add_argument("--offset", type=_finite, nargs=2, required=True, metavar=("CX", "CY"),
+                   help="cap-centre offset from the tube axis [mm]")
+    p.add_argument("--step", type=_finite, default=0.5, metavar="DEG", help="angle step")
+    p.add_argument("--model", choices=("exact", "paper"), default="exact")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print the profile as JSON")
+    out.add_argument("--csv", metavar="FILE", help="write alpha_deg,depth_mm,contact to FILE")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the profile (cartesian and polar)")
+    p.add_argument("--overlay-paper", action="store_true",
+                   help="overlay the paper's model on the plot")
+    p.set_defaults(func=_cmd_profile)
+
+    s = sub.add_parser("safe-offset", help="safe offset: paper eq. (20) and exact")
+    _add_parts(s)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_cmd_safe_offset)
+
+    for register in _EXTRA_COMMANDS:
+        register(sub)
+    return parser
+
+
+_EXTRA_COMMANDS: list[Callable[[Any], None]] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pegtube`` command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except PegtubeError as exc:
+        sys.stderr.write(f"pegtube: error: {exc}\n")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        sys.stderr.write("pegtube: interrupted; results written so far are kept\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

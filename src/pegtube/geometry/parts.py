@@ -1,0 +1,81 @@
+"""The peg and the tube: validated, frozen descriptions in millimetres."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pegtube.errors import PegtubeError, check_finite_positive
+
+
+@dataclass(frozen=True)
+class Peg:
+    """A solid cylindrical peg, chamferless. Only its radius matters: it is long.
+
+    Args:
+        radius_mm: peg radius r in [mm], finite and > 0.
+    """
+
+    radius_mm: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius_mm", check_finite_positive("radius_mm", self.radius_mm))
+
+
+@dataclass(frozen=True)
+class Tube:
+    """A tube standing on a table: solid between the inner and outer radius, top face at z = 0.
+
+    Args:
+        inner_radius_mm: hole radius R1 in [mm].
+        outer_radius_mm: outer radius R2 in [mm], > R1.
+        height_mm: tube height H in [mm]; the table is the plane z = -H.
+
+    Raises:
+        PegtubeError: on a non-finite or non-positive value, or R1 >= R2.
+    """
+
+    inner_radius_mm: float
+    outer_radius_mm: float
+    height_mm: float = 40.0
+
+    def __post_init__(self) -> None:
+        for name in ("inner_radius_mm", "outer_radius_mm", "height_mm"):
+            object.__setattr__(self, name, check_finite_positive(name, getattr(self, name)))
+        if self.inner_radius_mm >= self.outer_radius_mm:
+            raise PegtubeError(
+                f"inner_radius_mm={self.inner_radius_mm:g} must be smaller than "
+                f"outer_radius_mm={self.outer_radius_mm:g}"
+            )
+
+    @property
+    def wall_mm(self) -> float:
+        """Wall thickness R2 - R1 in [mm]."""
+        return self.outer_radius_mm - self.inner_radius_mm
+
+    @property
+    def mean_radius_mm(self) -> float:
+        """Mean radius (R1 + R2) / 2 in [mm]."""
+        return 0.5 * (self.inner_radius_mm + self.outer_radius_mm)
+
+
+def check_fit(peg: Peg, tube: Tube) -> None:
+    """Raise :class:`PegtubeError` unless the peg is narrower than the hole (r < R1)."""
+    if peg.radius_mm >= tube.inner_radius_mm:
+        raise PegtubeError(
+            f"peg radius_mm={peg.radius_mm:g} must be smaller than the tube's "
+            f"inner_radius_mm={tube.inner_radius_mm:g} (the peg must fit the hole)"
+        )
+
+
+MAX_TILT_DEG = 45.0
+
+
+def check_tilt(tilt_deg: float) -> float:
+    """Return the tilt as float if it lies in [0, 45) degrees, else raise PegtubeError."""
+    try:
+        t = float(tilt_deg)
+    except (TypeError, ValueError):
+        raise PegtubeError(f"tilt_deg={tilt_deg!r} is not a number; allowed: 0 <= tilt < 45") from None
+    if not (0.0 <= t < MAX_TILT_DEG):
+        raise PegtubeError(f"tilt_deg={tilt_deg!r} is out of range; allowed: 0 <= tilt < 45 degrees")
+    return t

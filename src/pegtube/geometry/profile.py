@@ -1,0 +1,167 @@
+"""Depth profiles: the height of the peg's bottom-cap centre at first contact, per rotation angle.
+
+Frames and conventions (used by the whole project):
+
+* Tube frame: the tube axis is z, its top face is the plane z = 0, the table is z = -H.
+* The peg is tilted by ``tilt_deg`` from vertical, its bottom-cap centre at horizontal offset
+  ``offset_mm = (cx, cy)`` from the tube axis. The rotation angle ``alpha_deg`` is the azimuth
+  (counter-clockwise from +x) of the lowest point of the bottom rim, i.e. the peg axis points
+  along n = (sin t cos a, sin t sin a, cos t).
+* The depth c_z(alpha) is the cap-centre height when the peg, in this pose, is lowered vertically
+  until it first touches the tube or the table: r sin t on the flat face, negative in the hole.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pegtube.errors import PegtubeError
+from pegtube.geometry import _kernels as K
+from pegtube.geometry.parts import Peg, Tube, check_fit, check_tilt
+
+Model = Literal["exact", "paper"]
+MODELS: tuple[str, ...] = ("exact", "paper")
+
+
+class ContactState(IntEnum):
+    """Which feature of the peg touches which feature of the tube at first contact."""
+
+    RIM_FACE = K.FACE
+    RIM_INNER_EDGE = K.INNER_RIM
+    SIDE_INNER_EDGE = K.INNER_SIDE
+    CAP_INNER_EDGE = K.INNER_CAP
+    RIM_OUTER_EDGE = K.OUTER_RIM
+    CAP_OUTER_EDGE = K.OUTER_CAP
+    SIDE_OUTER_EDGE = K.OUTER_SIDE
+    RIM_TABLE = K.TABLE
+    CAP_FACE = K.CAP_FACE
+    UNDEFINED = K.UNDEFINED
+
+    @property
+    def label(self) -> str:
+        """Short label, e.g. ``"rim-inner-edge"``."""
+        return self.name.lower().replace("_", "-")
+
+
+_LABELS = np.array([s.label for s in sorted(ContactState, key=int)])
+
+
+@dataclass(frozen=True)
+class DepthProfile:
+    """Depths over rotation angles, for one offset or a batch of offsets.
+
+    Attributes:
+        alpha_deg: rotation angles in [deg], shape (m,).
+        depth_mm: cap-centre heights in [mm], shape offset_shape + (m,).
+        contact_code: :class:`ContactState` values (int8), same shape as ``depth_mm``.
+        model: ``"exact"`` or ``"paper"``.
+    """
+
+    alpha_deg: NDArray[np.float64]
+    depth_mm: NDArray[np.float64]
+    contact_code: NDArray[np.int8]
+    model: str
+
+    @property
+    def contact(self) -> NDArray[np.str_]:
+        """Contact-state labels, same shape as ``depth_mm`` (built on access)."""
+        return _LABELS[self.contact_code]
+
+    def minima(self) -> NDArray[np.int64]:
+        """Indices of the local minima of a single profile (cyclic in alpha), deepest first."""
+        if self.depth_mm.ndim != 1:
+            raise PegtubeError("minima() needs a single profile; index a batch first")
+        d = self.depth_mm
+        left, right = np.roll(d, 1), np.roll(d, -1)
+        idx = np.flatnonzero((d <= left) & (d < right))
+        return idx[np.argsort(d[idx])]
+
+
+def _as_offsets(offset_mm: ArrayLike) -> NDArray[np.float64]:
+    off = np.asarray(offset_mm, dtype=float)
+    if off.ndim == 0 or off.shape[-1] != 2:
+        raise PegtubeError(
+            f"offset_mm must have a last axis of length 2 (cx, cy); got shape {off.shape}"
+        )
+    if not np.all(np.isfinite(off)):
+        raise PegtubeError("offset_mm contains a non-finite value; finite millimetres are required")
+    return off
+
+
+def _as_alpha(alpha_deg: ArrayLike | None, step_deg: float) -> NDArray[np.float64]:
+    if alpha_deg is None:
+        if not (np.isfinite(step_deg) and 0.0 < step_deg <= 360.0):
+            raise PegtubeError(f"step_deg={step_deg!r} is invalid; allowed: 0 < step <= 360")
+        return np.arange(0.0, 360.0, step_deg)
+    a = np.atleast_1d(np.asarray(alpha_deg, dtype=float))
+    if a.ndim != 1:
+        raise PegtubeError(f"alpha_deg must be one-dimensional; got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise PegtubeError("alpha_deg contains a non-finite value; finite degrees are required")
+    return a
+
+
+def depth_profile(
+    peg: Peg,
+    tube: Tube,
+    tilt_deg: float,
+    offset_mm: ArrayLike,
+    alpha_deg: ArrayLike | None = None,
+    *,
+    model: Model = "exact",
+    step_deg: float = 0.5,
+) -> DepthProfile:
+    """Depth of the peg's bottom-cap centre at first contact for each rotation angle.
+
+    Args:
+        peg, tube: the parts.
+        tilt_deg: peg tilt from vertical in [deg], 0 <= tilt < 45.
+        offset_mm: cap-centre offset (cx, cy) from the tube axis in [mm]; shape (..., 2) for a
+            batch or grid of offsets.
+        alpha_deg: rotation angles in [deg], shape (m,); default ``arange(0, 360, step_deg)``.
+        model: ``"exact"`` (default) or ``"paper"`` (Algorithm III.1 as published).
+        step_deg: angle step when ``alpha_deg`` is not given.
+
+    Returns:
+        A :class:`DepthProfile` whose ``depth_mm`` has shape ``offset_mm.shape[:-1] + (m,)``.
+
+    Raises:
+        PegtubeError: on invalid parts, tilt, offsets, angles or model.
+
+    Example:
+        >>> import pegtube as pt
+        >>> p = pt.depth_profile(pt.Peg(9.42), pt.Tube(9.70, 12.65), 7.5, (-7.53, -7.2))
+        >>> p.depth_mm.shape, p.contact[0]
+        ((720,), 'rim-face')
+    """
+    check_fit(peg, tube)
+    tilt = check_tilt(tilt_deg)
+    if model not in MODELS:
+        raise PegtubeError(f"model={model!r} is unknown; allowed: {', '.join(MODELS)}")
+    off = _as_offsets(offset_mm)
+    alpha = _as_alpha(alpha_deg, step_deg)
+    shape = (*off.shape[:-1], alpha.size)
+    cx = np.broadcast_to(off[..., 0, None], shape).ravel()
+    cy = np.broadcast_to(off[..., 1, None], shape).ravel()
+    al = np.broadcast_to(np.deg2rad(alpha), shape).ravel()
+    depth = np.empty(cx.size)
+    code = np.empty(cx.size, dtype=np.int8)
+    theta = float(np.deg2rad(tilt))
+    r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm
+    if model == "exact":
+        K.exact_depth_many(cx, cy, al, theta, r, r1, r2, tube.height_mm, depth, code)
+    else:
+        K.paper_depth_many(cx, cy, al, theta, r, r1, r2, depth, code)
+    return DepthProfile(alpha, depth.reshape(shape), code.reshape(shape), model)
+
+
+def hole_direction_deg(offset_mm: ArrayLike) -> NDArray[np.float64] | float:
+    """Azimuth in [deg, 0-360) in which the peg must move to reach the tube axis: atan2(-cy, -cx)."""
+    off = _as_offsets(offset_mm)
+    out = np.mod(np.rad2deg(np.arctan2(-off[..., 1], -off[..., 0])), 360.0)
+    return float(out) if out.ndim == 0 else out

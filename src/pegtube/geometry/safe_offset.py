@@ -1,0 +1,81 @@
+"""The largest offset at which the deepest point of the profile still points to the hole."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+from pegtube.geometry import _kernels as K
+from pegtube.geometry.parts import Peg, Tube, check_fit, check_tilt
+
+
+@dataclass(frozen=True)
+class SafeOffset:
+    """Safe offset for hole detection by the profile minimum (the paper's Sec. III-A).
+
+    Attributes:
+        paper_mm: positive root of the paper's equation (20), nan if it has none.
+        exact_mm: offset at which, in the exact model, the smooth outer-rim minimum becomes as
+            deep as the hole-ward cusp; beyond it the deepest point points away from the hole.
+            nan if the hole-ward minimum stays the deepest up to R2 + r.
+    """
+
+    paper_mm: float
+    exact_mm: float
+
+
+def paper_safe_offset_mm(r: float, r1: float, r2: float, theta: float) -> float:
+    """Positive root of (3 - tan^2 t) c^2 - 2 R2 (1 - tan^2 t) c + (r^2 - R2^2 tan^2 t - R1^2) = 0."""
+    t2 = math.tan(theta) ** 2
+    a, b, c = 3.0 - t2, -2.0 * r2 * (1.0 - t2), r * r - r2 * r2 * t2 - r1 * r1
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return math.nan
+    roots = sorted(x for x in ((-b - math.sqrt(disc)) / (2 * a), (-b + math.sqrt(disc)) / (2 * a)))
+    pos = [x for x in roots if x > 0.0]
+    return pos[0] if pos else math.nan
+
+
+def _margin_mm(d: float, theta: float, r: float, r1: float, r2: float, h: float) -> float:
+    """Depth of the outer-side minimum minus the hole-ward cusp depth, peg at offset (-d, 0).
+
+    The hole then lies at alpha = 0, where the cusp is (mirror symmetry); the smooth minimum lies
+    on the opposite half, searched densely and polished with a bounded scalar minimisation.
+    """
+    cusp = K.exact_depth(-d, 0.0, 0.0, theta, r, r1, r2, h)[0]
+    grid = np.deg2rad(np.arange(90.0, 270.0 + 1e-9, 0.25))
+    vals = np.array([K.exact_depth(-d, 0.0, a, theta, r, r1, r2, h)[0] for a in grid])
+    k = int(np.argmin(vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    res = minimize_scalar(
+        lambda a: K.exact_depth(-d, 0.0, a, theta, r, r1, r2, h)[0],
+        bounds=(lo, hi), method="bounded", options={"xatol": 1e-10},
+    )
+    return float(min(vals[k], res.fun)) - float(cusp)
+
+
+def safe_offset(peg: Peg, tube: Tube, tilt_deg: float) -> SafeOffset:
+    """Both safe offsets in [mm]: the paper's eq. (20) and the exact one.
+
+    Raises:
+        PegtubeError: on invalid parts or tilt.
+    """
+    check_fit(peg, tube)
+    theta = math.radians(check_tilt(tilt_deg))
+    r, r1, r2, h = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm, tube.height_mm
+    paper = paper_safe_offset_mm(r, r1, r2, theta)
+    exact = math.nan
+    if theta > 0.0:
+        ds = np.arange(0.05, r2 + r, 0.05)
+        prev = _margin_mm(ds[0], theta, r, r1, r2, h)
+        for d0, d1 in itertools.pairwise(ds):
+            cur = _margin_mm(d1, theta, r, r1, r2, h)
+            if prev > 0.0 >= cur:
+                exact = brentq(_margin_mm, d0, d1, args=(theta, r, r1, r2, h), xtol=1e-9)
+                break
+            prev = cur
+    return SafeOffset(paper_mm=paper, exact_mm=float(exact))

@@ -1,0 +1,91 @@
+"""Independent brute-force reference for the first-contact depth (tests only).
+
+It shares no code with pegtube: the tube and table are sampled densely, each sample point gets
+the highest cap-centre height at which it lies inside the peg (from the point-in-cylinder test
+solved for the height), and the depth is the maximum over all samples. Sampling is refined by
+repeated zooming around the best samples so that the result converges to well below 1 um.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def contact_height(qx, qy, qz, cx, cy, alpha, theta, r):
+    """Highest cap-centre height at which point q is inside the peg; -inf if never.
+
+    Peg: points c + lam n + radial, lam >= 0, |radial| <= r, n = (sin t cos a, sin t sin a, cos t).
+    """
+    dx = np.asarray(qx) - cx
+    dy = np.asarray(qy) - cy
+    st, ct = np.sin(theta), np.cos(theta)
+    h = dx * st * np.cos(alpha) + dy * st * np.sin(alpha)
+    dxy2 = dx * dx + dy * dy
+    if st == 0.0:
+        return np.where(dxy2 <= r * r, qz - 0.0, -np.inf)
+    # radial^2(z) = st^2 z^2 - 2 h ct z + dxy2 - h^2 <= r^2, z = qz - cz relative height
+    disc = (h * ct) ** 2 - st**2 * (dxy2 - h * h - r * r)
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    z1 = (h * ct - sq) / st**2
+    z2 = (h * ct + sq) / st**2
+    zlow = np.maximum(z1, -h / ct)  # axial coordinate lam = h + z ct >= 0
+    ok = (disc >= 0.0) & (zlow <= z2)
+    return np.where(ok, qz - zlow, -np.inf)
+
+
+def _zoom_max(f, lo, hi, n0=4000, keep=8, rounds=40):
+    """Max of f over the box [lo, hi] by a grid search, then zooming around the best samples.
+
+    Each round keeps the best samples and resamples a 9-point-per-axis window of +-2 cells
+    around each, halving the cell: slow enough for a window to travel along a sharp ridge.
+    """
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    dim = lo.size
+    per = round(n0 ** (1.0 / dim))
+    axes = [np.linspace(lo[k], hi[k], per) for k in range(dim)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, dim)
+    cell = (hi - lo) / (per - 1)
+    vals = f(pts)
+    best = vals.max()
+    offs = np.stack(np.meshgrid(*[np.linspace(-2, 2, 9)] * dim, indexing="ij"), -1)
+    offs = offs.reshape(-1, dim)
+    for _ in range(rounds):
+        idx = np.argsort(vals)[-keep:]
+        pts = np.clip((pts[idx][:, None, :] + offs[None] * cell).reshape(-1, dim), lo, hi)
+        cell = cell * 0.5
+        vals = f(pts)
+        best = max(best, vals.max())
+    return best
+
+
+def brute_depth(cx, cy, alpha, theta, r, r1, r2, height):
+    """Depth of the bottom-cap centre at first contact, by dense sampling.
+
+    Two families of samples cover every possible first contact of a convex peg with the tube:
+    points of the tube's two top edges (each tested against the peg), and points of the peg's
+    bottom rim (each tested against the tube and table: a face or the table can only be first
+    touched by the peg's rim, since the peg is convex and the faces are planar).
+    """
+    def circle(rad):
+        return lambda p: contact_height(
+            rad * np.cos(p[:, 0]), rad * np.sin(p[:, 0]), 0.0, cx, cy, alpha, theta, r)
+
+    st, ct = np.sin(theta), np.cos(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+
+    def rim(p):
+        phi = p[:, 0]
+        # rim point relative to the cap centre: r (cos phi u + sin phi v), u points down-slope
+        s_, t_ = r * ct * np.cos(phi), r * np.sin(phi)
+        x = cx + s_ * ca - t_ * sa
+        y = cy + s_ * sa + t_ * ca
+        z = -r * st * np.cos(phi)
+        rho = np.hypot(x, y)
+        ground = np.where((rho >= r1) & (rho <= r2), 0.0, -height)
+        return ground - z
+
+    cands = [_zoom_max(circle(r1), [-np.pi], [np.pi]),
+             _zoom_max(circle(r2), [-np.pi], [np.pi]),
+             _zoom_max(rim, [-np.pi], [np.pi])]
+    return max(cands)

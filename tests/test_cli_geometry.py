@@ -1,0 +1,73 @@
+"""The profile and safe-offset commands, run as a user runs them."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+
+PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65"]
+
+
+def run(*args, check=True):
+    proc = subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def test_profile_json_matches_api():
+    out = run("profile", *PARTS, "--tilt", "7.5", "--offset", "-7.53", "-7.2", "--step", "1",
+              "--json")
+    data = json.loads(out.stdout)
+    assert set(data) == {"alpha_deg", "depth_mm", "contact"}
+    p = pt.depth_profile(pt.Peg(9.42), pt.Tube(9.70, 12.65), 7.5, (-7.53, -7.2), step_deg=1.0)
+    np.testing.assert_allclose(data["depth_mm"], p.depth_mm)
+    assert data["contact"] == p.contact.tolist()
+
+
+def test_profile_csv_and_plot(tmp_path):
+    csv, png = tmp_path / "p.csv", tmp_path / "p.png"
+    run("profile", *PARTS, "--tilt", "7.5", "--offset", "-7.53", "-7.2", "--csv", str(csv),
+        "--plot", str(png), "--overlay-paper", "--model", "exact")
+    lines = csv.read_text().splitlines()
+    assert lines[0] == "alpha_deg,depth_mm,contact" and len(lines) == 721
+    assert png.stat().st_size > 20_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_safe_offset_json():
+    data = json.loads(run("safe-offset", *PARTS, "--tilt", "7.5", "--json").stdout)
+    assert data["paper_mm"] == pytest.approx(8.6503, abs=1e-4)
+    assert data["exact_mm"] == pytest.approx(8.6503, abs=1e-3)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--tilt", "7.5", "--offset", "0", "0"], None),
+    (["--tilt", "50", "--offset", "0", "0"], "tilt_deg=50.0"),
+    (["--tilt", "abc", "--offset", "0", "0"], "'abc' is not a number"),
+    (["--tilt", "inf", "--offset", "0", "0"], "not a finite number"),
+    (["--offset", "0", "0"], "required: --tilt"),
+    (["--tilt", "7.5", "--offset", "0"], "--offset"),
+])
+def test_bad_input_is_one_line_exit_2(args, needle):
+    parts = list(PARTS)
+    if needle is None:  # r >= R1
+        parts[1] = "9.8"
+        needle = "radius_mm=9.8"
+    proc = run("profile", *parts, *args, check=False)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert needle in proc.stderr
+
+
+def test_bad_input_keeps_existing_csv(tmp_path):
+    csv = tmp_path / "keep.csv"
+    csv.write_text("precious\n")
+    proc = run("profile", *PARTS, "--tilt", "60", "--offset", "0", "0", "--csv", str(csv),
+               check=False)
+    assert proc.returncode == 2 and csv.read_text() == "precious\n"

@@ -1,0 +1,123 @@
+"""The exact depth model against the independent brute-force reference, and its invariants."""
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+from pegtube.geometry import _kernels as K
+from reference import brute_depth
+
+PAPER_PEG = pt.Peg(9.42)
+PAPER_TUBE = pt.Tube(9.70, 12.65, 40.0)
+
+
+def _random_case(rng):
+    r = rng.uniform(2, 50)
+    r1 = r + rng.uniform(0.01, 3)
+    r2 = r1 + rng.uniform(0.5, 15)
+    h = rng.uniform(1, 60)
+    tilt = rng.choice([0.0, rng.uniform(0, 30), rng.uniform(0, 30), rng.uniform(0, 2)])
+    d = rng.uniform(0, r2 + r + 3)
+    ph = rng.uniform(0, 2 * np.pi)
+    return r, r1, r2, h, np.deg2rad(tilt), d * np.cos(ph), d * np.sin(ph), rng.uniform(0, 2 * np.pi)
+
+
+def test_random_domain_matches_brute_force_to_1um():
+    rng = np.random.default_rng(20261212)
+    seen = set()
+    worst = 0.0
+    for _ in range(500):
+        r, r1, r2, h, th, cx, cy, a = _random_case(rng)
+        d, code = K.exact_depth(cx, cy, a, th, r, r1, r2, h)
+        ref = brute_depth(cx, cy, a, th, r, r1, r2, h)
+        worst = max(worst, abs(d - ref))
+        assert abs(d - ref) <= 1e-3 * 1e-3 * 1e3, (r, r1, r2, h, th, cx, cy, a, d, ref)
+        seen.add(int(code))
+    # every contact state that can be a first contact occurs in the sample
+    expected = {K.FACE, K.INNER_RIM, K.INNER_SIDE, K.OUTER_RIM, K.OUTER_CAP, K.OUTER_SIDE,
+                K.TABLE, K.CAP_FACE}
+    assert expected <= seen
+    assert worst < 1e-6
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 2.0, 7.5, 30.0])
+def test_aligned_and_symmetric_poses_match_brute_force(tilt_deg):
+    """Offsets on the axes and angles on multiples of 45 deg: the degenerate, symmetric cases."""
+    r, r1, r2, h = 9.42, 9.70, 12.65, 40.0
+    th = np.deg2rad(tilt_deg)
+    offsets = [(0, 0), (-10, 0), (0, 10), (5, 0), (-7.53, -7.2), (0, -r2 - r - 0.5),
+               (0, r2 + r - 0.5), (11.175, 0)]
+    for cx, cy in offsets:
+        for a_deg in range(0, 360, 45):
+            a = np.deg2rad(a_deg)
+            d, _ = K.exact_depth(cx, cy, a, th, r, r1, r2, h)
+            assert abs(d - brute_depth(cx, cy, a, th, r, r1, r2, h)) < 1e-6, (cx, cy, a_deg)
+
+
+def test_flat_face_and_hole_values():
+    lead = 11.175 - 9.42 * np.cos(np.deg2rad(7.5))  # lowest rim point on the mean radius
+    p = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, (lead, 0.0), alpha_deg=[0.0])
+    assert p.depth_mm[0] == pytest.approx(9.42 * np.sin(np.deg2rad(7.5)), abs=1e-12)
+    assert p.contact[0] == "rim-face"
+    # centred, tilted peg: it enters the hole, but deep down its leaning body shifts sideways
+    # (depth x tan t) and its curved side catches the inner edge before the cap reaches the table
+    p = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, (0.0, 0.0), alpha_deg=[10.0])
+    assert p.contact[0] == "side-inner-edge"
+    ref = brute_depth(0.0, 0.0, np.deg2rad(10.0), np.deg2rad(7.5), 9.42, 9.70, 12.65, 40.0)
+    assert p.depth_mm[0] == pytest.approx(ref, abs=1e-6)
+    # in a short tube it reaches the table first
+    short = pt.Tube(9.70, 12.65, 2.0)
+    p = pt.depth_profile(PAPER_PEG, short, 7.5, (0.0, 0.0), alpha_deg=[10.0])
+    assert p.contact[0] == "rim-table"
+    assert p.depth_mm[0] == pytest.approx(-2 + 9.42 * np.sin(np.deg2rad(7.5)), abs=1e-12)
+    # vertical peg straddling the rim: the cap sits flat
+    p = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 0.0, (3.0, 0.0), alpha_deg=[0.0, 90.0])
+    assert np.all(p.depth_mm == 0.0) and set(p.contact) == {"cap-face"}
+
+
+def test_rotation_and_mirror_invariance():
+    """The tube is axisymmetric: rotating offset and alpha together, or mirroring, changes nothing."""
+    rng = np.random.default_rng(7)
+    off = rng.uniform(-15, 15, size=(50, 2))
+    alpha = rng.uniform(0, 360, size=40)
+    base = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, off, alpha).depth_mm
+    b = np.deg2rad(33.0)
+    rot = np.array([[np.cos(b), -np.sin(b)], [np.sin(b), np.cos(b)]])
+    turned = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, off @ rot.T, alpha + 33.0).depth_mm
+    np.testing.assert_allclose(turned, base, atol=1e-9)
+    mirrored = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, off * [1, -1], -alpha).depth_mm
+    np.testing.assert_allclose(mirrored, base, atol=1e-9)
+
+
+def test_batch_matches_single_and_shapes():
+    off = np.stack(np.meshgrid(np.linspace(-12, 12, 5), np.linspace(-12, 12, 4)), -1)
+    alpha = np.arange(0, 360, 30.0)
+    batch = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, off, alpha)
+    assert batch.depth_mm.shape == (4, 5, 12) and batch.contact.shape == (4, 5, 12)
+    for i in range(4):
+        for j in range(5):
+            single = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, off[i, j], alpha)
+            np.testing.assert_array_equal(single.depth_mm, batch.depth_mm[i, j])
+
+
+def test_profile_is_continuous_where_the_peg_stays_on_the_tube():
+    """Kinks are allowed, jumps are not: depth moves by at most (slope bound) x step."""
+    alpha = np.arange(0, 360, 0.01)
+    for off in [(-7.53, -7.2), (0, 11.175), (3.0, 1.0), (-12.0, 4.0)]:
+        d = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, off, alpha).depth_mm
+        if np.any(d < -30):  # table contacts jump by the tube height, by design
+            continue
+        # |d c_z / d alpha| <= |c| tan(theta) / cos... bounded well below 1 mm per degree here
+        assert np.max(np.abs(np.diff(d))) < 0.01 * 1.0
+
+
+def test_paper_fig5_case_two_minima_and_hole_direction():
+    p = pt.depth_profile(PAPER_PEG, PAPER_TUBE, 7.5, (-7.53, -7.2), step_deg=0.1)
+    mins = p.minima()
+    hole = pt.hole_direction_deg((-7.53, -7.2))
+    assert hole == pytest.approx(43.72, abs=0.01)
+    deep, second = p.alpha_deg[mins[0]], p.alpha_deg[mins[1]]
+    # beyond the safe offset the deeper minimum points away from the hole
+    assert abs((deep - hole + 180) % 360 - 180) > 170
+    assert abs((second - hole + 180) % 360 - 180) < 0.2
+    assert p.contact[mins[1]] == "rim-inner-edge"
