@@ -68,7 +68,7 @@ def profile_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     lo, hi = float(np.nanmin(exact.depth_mm)), float(np.nanmax(exact.depth_mm))
-    axp.set_rlim(lo - 0.25 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))  # negative depths too
+    axp.set_ylim(lo - 0.25 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))  # radius; negative too
     axp.set_title("polar: radius = depth [mm] (origin below the deepest point)", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=11)
