@@ -71,3 +71,37 @@ def test_bad_input_keeps_existing_csv(tmp_path):
     proc = run("profile", *PARTS, "--tilt", "60", "--offset", "0", "0", "--csv", str(csv),
                check=False)
     assert proc.returncode == 2 and csv.read_text() == "precious\n"
+
+
+def _write_profile(path, rows, header="alpha_deg,depth_mm"):
+    path.write_text(header + "\n" + "".join(f"{r}\n" for r in rows))
+    return str(path)
+
+
+def test_locate_csv_json_and_plot(tmp_path):
+    rng = np.random.default_rng(1)
+    s = pt.synthetic_profile(pt.Peg(9.42), pt.Tube(9.70, 12.65), 7.5, (-7.53, -7.2), rng)
+    f = _write_profile(tmp_path / "p.csv", [f"{a},{d},junk" for a, d in zip(s.alpha_deg, s.depth_mm,
+                                                                             strict=True)],
+                       header="alpha_deg,depth_mm,note")
+    png = tmp_path / "l.png"
+    out = run("locate", f, *PARTS, "--tilt", "7.5", "--json", "--plot", str(png))
+    est = json.loads(out.stdout)
+    assert est["success"] and est["method"] == "auto:fit"
+    assert abs((est["hole_direction_deg"] - pt.hole_direction_deg(s.true_offset_mm) + 180) % 360 - 180) < 1
+    assert png.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("content,needle", [
+    ("", "is empty"),
+    ("alpha_deg,depth\n1,2\n", "missing column 'depth_mm'"),
+    ("alpha_deg,depth_mm\n1,2\n3,abc\n", "line 3: depth_mm='abc' is not a number"),
+    ("alpha_deg,depth_mm\n1,2\n2,nan\n", "line 3: depth_mm='nan' is not finite"),
+    ("alpha_deg,depth_mm\n", "no data rows"),
+])
+def test_locate_malformed_csv_is_one_line_exit_2(tmp_path, content, needle):
+    f = tmp_path / "bad.csv"
+    f.write_text(content)
+    proc = run("locate", str(f), *PARTS, "--tilt", "7.5", check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and needle in proc.stderr

@@ -6,12 +6,19 @@ controller, and a MuJoCo robot cell. Millimetres, degrees and newtons throughout
 """
 
 from pegtube.errors import PegtubeError
+from pegtube.estimation import (
+    HoleEstimate,
+    ProfileNoise,
+    locate,
+    synthetic_profile,
+)
 from pegtube.geometry import (
     ContactState,
     DepthProfile,
     Peg,
     SafeOffset,
     Tube,
+    depth_at,
     depth_profile,
     hole_direction_deg,
     safe_offset,
@@ -22,12 +29,17 @@ __version__ = "0.1.0"
 __all__ = [
     "ContactState",
     "DepthProfile",
+    "HoleEstimate",
     "Peg",
     "PegtubeError",
+    "ProfileNoise",
     "SafeOffset",
     "Tube",
     "__version__",
+    "depth_at",
     "depth_profile",
     "hole_direction_deg",
+    "locate",
     "safe_offset",
+    "synthetic_profile",
 ]

@@ -128,6 +128,90 @@ def _cmd_safe_offset(args: argparse.Namespace) -> int:
     return 0
 
 
+def read_profile_csv(path: str) -> tuple[Any, Any]:
+    """Read ``alpha_deg,depth_mm`` columns (header required, extra columns ignored).
+
+    Raises:
+        PegtubeError: naming the file and line for a missing file or column, an empty file, text
+            in a number field, or a non-finite number.
+    """
+    import csv
+
+    import numpy as np
+
+    try:
+        fh = open(path, newline="")
+    except OSError as exc:
+        raise PegtubeError(f"cannot read {path}: {exc.strerror}") from None
+    with fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if header is None or not any(h.strip() for h in header):
+            raise PegtubeError(f"{path} is empty; a header line 'alpha_deg,depth_mm' is required")
+        names = [h.strip() for h in header]
+        cols: dict[str, int] = {}
+        for need in ("alpha_deg", "depth_mm"):
+            if need not in names:
+                raise PegtubeError(f"{path} line 1: missing column {need!r} (found: {', '.join(names)})")
+            cols[need] = names.index(need)
+        alpha, depth = [], []
+        for lineno, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            vals = []
+            for need in ("alpha_deg", "depth_mm"):
+                k = cols[need]
+                text = row[k].strip() if k < len(row) else ""
+                try:
+                    v = float(text)
+                except ValueError:
+                    raise PegtubeError(f"{path} line {lineno}: {need}={text!r} is not a number") from None
+                if not math.isfinite(v):
+                    raise PegtubeError(f"{path} line {lineno}: {need}={text!r} is not finite; "
+                                       "finite numbers are required")
+                vals.append(v)
+            alpha.append(vals[0])
+            depth.append(vals[1])
+    if not alpha:
+        raise PegtubeError(f"{path} has a header but no data rows")
+    return np.array(alpha), np.array(depth)
+
+
+def _cmd_locate(args: argparse.Namespace) -> int:
+    from pegtube.estimation import locate
+    from pegtube.geometry import depth_profile
+
+    peg, tube = _parts(args)
+    alpha, depth = read_profile_csv(args.profile)
+    est = locate(alpha, depth, peg, tube, args.tilt, args.method, rng=args.seed)
+    if args.plot:
+        from pegtube.report.plots import locate_figure, save
+
+        model = None
+        if est and est.offset_mm is not None:
+            model = depth_profile(peg, tube, args.tilt, est.offset_mm, step_deg=0.5)
+            model = type(model)(model.alpha_deg, model.depth_mm + (est.depth_bias_mm or 0.0),
+                                model.contact_code, model.model)
+        save(locate_figure(alpha, depth, est, model, title=f"{args.profile}: {est.method}"),
+             args.plot)
+    if args.json:
+        print(json.dumps(est.to_dict()))
+    elif est:
+        print(f"hole direction {est.hole_direction_deg:.2f} deg  (method {est.method}, "
+              f"confidence {est.confidence:.3f})")
+        if est.offset_mm is not None:
+            sig = est.offset_sigma_mm if est.offset_sigma_mm is not None else float("nan")
+            print(f"peg offset     ({est.offset_mm[0]:.3f}, {est.offset_mm[1]:.3f}) mm "
+                  f"+- {sig:.3f} mm; move by ({-est.offset_mm[0]:.3f}, {-est.offset_mm[1]:.3f}) mm")
+        if est.rejected_direction_deg is not None:
+            print(f"rejected       {est.rejected_direction_deg:.2f} deg")
+        if est.reason:
+            print(f"notes          {est.reason}")
+    else:
+        print(f"no estimate: {est.reason}")
+    return 0 if est else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``pegtube`` parser with all subcommands."""
     parser = _Parser(prog="pegtube", description=__doc__)
@@ -151,6 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_parts(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_cmd_safe_offset)
+
+    lp = sub.add_parser("locate", help="hole direction and position from a measured profile CSV")
+    lp.add_argument("profile", metavar="PROFILE.csv",
+                    help="CSV with a header and columns alpha_deg,depth_mm (others ignored)")
+    _add_parts(lp)
+    lp.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"), default="auto")
+    lp.add_argument("--seed", type=int, default=0, help="seed for the particle filter")
+    lp.add_argument("--json", action="store_true", help="print the estimate as JSON")
+    lp.add_argument("--plot", metavar="FILE.png", help="measured profile, fitted model, choice")
+    lp.set_defaults(func=_cmd_locate)
 
     for register in _EXTRA_COMMANDS:
         register(sub)

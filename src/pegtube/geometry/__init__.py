@@ -5,6 +5,7 @@ from pegtube.geometry.profile import (
     MODELS,
     ContactState,
     DepthProfile,
+    depth_at,
     depth_profile,
     hole_direction_deg,
 )
@@ -17,6 +18,7 @@ __all__ = [
     "Peg",
     "SafeOffset",
     "Tube",
+    "depth_at",
     "depth_profile",
     "hole_direction_deg",
     "safe_offset",

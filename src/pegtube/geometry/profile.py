@@ -160,6 +160,43 @@ def depth_profile(
     return DepthProfile(alpha, depth.reshape(shape), code.reshape(shape), model)
 
 
+def depth_at(
+    peg: Peg,
+    tube: Tube,
+    tilt_deg: float,
+    offset_mm: ArrayLike,
+    alpha_deg: ArrayLike,
+    *,
+    model: Model = "exact",
+) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+    """Depths for offsets and angles paired elementwise (broadcast, not an outer product).
+
+    ``offset_mm[..., :]`` pairs with ``alpha_deg[...]``: use it for poses that change from sample to
+    sample. Returns ``(depth_mm, contact_code)`` with the broadcast shape.
+    """
+    check_fit(peg, tube)
+    tilt = check_tilt(tilt_deg)
+    if model not in MODELS:
+        raise PegtubeError(f"model={model!r} is unknown; allowed: {', '.join(MODELS)}")
+    off = _as_offsets(offset_mm)
+    alpha = np.asarray(alpha_deg, dtype=float)
+    if not np.all(np.isfinite(alpha)):
+        raise PegtubeError("alpha_deg contains a non-finite value; finite degrees are required")
+    shape = np.broadcast_shapes(off.shape[:-1], alpha.shape)
+    cx = np.ascontiguousarray(np.broadcast_to(off[..., 0], shape)).ravel()
+    cy = np.ascontiguousarray(np.broadcast_to(off[..., 1], shape)).ravel()
+    al = np.ascontiguousarray(np.broadcast_to(np.deg2rad(alpha), shape)).ravel()
+    depth = np.empty(cx.size)
+    code = np.empty(cx.size, dtype=np.int8)
+    theta = float(np.deg2rad(tilt))
+    r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm
+    if model == "exact":
+        K.exact_depth_many(cx, cy, al, theta, r, r1, r2, tube.height_mm, depth, code)
+    else:
+        K.paper_depth_many(cx, cy, al, theta, r, r1, r2, depth, code)
+    return depth.reshape(shape), code.reshape(shape)
+
+
 def hole_direction_deg(offset_mm: ArrayLike) -> NDArray[np.float64] | float:
     """Azimuth in [deg, 0-360) in which the peg must move to reach the tube axis: atan2(-cy, -cx)."""
     off = _as_offsets(offset_mm)

@@ -83,3 +83,36 @@ def save(fig: Figure, path: str | Path) -> Path:
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def locate_figure(alpha_deg: np.ndarray, depth_mm: np.ndarray, estimate: object,
+                  model: DepthProfile | None, title: str = "") -> Figure:
+    """Measured profile, the fitted exact model (when the method gives an offset), and the choice.
+
+    Args:
+        alpha_deg, depth_mm: the measured samples.
+        estimate: a :class:`pegtube.estimation.HoleEstimate`.
+        model: the exact profile at the estimated offset, bias added, or None.
+    """
+    fig, ax = plt.subplots(figsize=(9, 4.4))
+    ax.plot(np.mod(alpha_deg, 360.0), depth_mm, ".", ms=3, color="0.4", label="measured")
+    if model is not None:
+        ax.plot(model.alpha_deg, model.depth_mm, "-", color="tab:blue", lw=1.5,
+                label="fitted exact model")
+    hd = getattr(estimate, "hole_direction_deg", float("nan"))
+    rej = getattr(estimate, "rejected_direction_deg", None)
+    if np.isfinite(hd):
+        ax.axvline(hd, color="crimson", lw=1.5,
+                   label=f"chosen: hole at {hd:.1f}° ({getattr(estimate, 'method', '')})")
+    if rej is not None:
+        ax.axvline(rej, color="darkorange", ls="--", lw=1.2, label=f"rejected: {rej:.1f}°")
+    ax.set_xlim(0, 360)
+    ax.set_xticks(np.arange(0, 361, 45))
+    ax.set_xlabel("rotation angle α [deg]")
+    ax.set_ylabel("cap-centre depth [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig

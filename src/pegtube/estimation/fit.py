@@ -1,0 +1,144 @@
+"""Fit the exact model to the whole profile: the full hole position, with an uncertainty.
+
+Unknowns: the cap-centre offset (cx, cy) and a constant depth bias b (tool calibration, the
+force-controlled contact sinking in). The measured profile is z_i = c_z(alpha_i; cx, cy) + b + noise.
+The fit starts from a coarse search along the directions of the candidate minima, keeping the
+best starts, and polishes each with robust (soft-L1) least squares. It returns the best
+hypothesis; the best start with the hole in a clearly different direction becomes the rejected
+alternative. The cost gap between the two becomes the confidence.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from pegtube.estimation.estimate import HoleEstimate, angle_diff_deg, wrap_deg
+from pegtube.estimation.minima import candidate_minima, fit_kink
+from pegtube.estimation.profile_data import CleanProfile
+from pegtube.geometry import Peg, Tube
+from pegtube.geometry import _kernels as K
+
+MODEL_FLOOR_MM = 0.003  # model/simulation mismatch assumed on top of the measured noise
+ALTERNATIVE_DEG = 60.0  # hypotheses further apart than this are "different holes"
+
+
+class _Model:
+    """Exact depth at the measured angles for a given offset, without per-call validation."""
+
+    def __init__(self, peg: Peg, tube: Tube, tilt_deg: float, alpha_deg: NDArray[np.float64]):
+        self.alpha = np.deg2rad(alpha_deg)
+        self.theta = math.radians(tilt_deg)
+        self.r, self.r1, self.r2, self.h = (peg.radius_mm, tube.inner_radius_mm,
+                                            tube.outer_radius_mm, tube.height_mm)
+        self._out = np.empty(self.alpha.size)
+        self._code = np.empty(self.alpha.size, dtype=np.int8)
+
+    def __call__(self, cx: float, cy: float) -> NDArray[np.float64]:
+        n = self.alpha.size
+        K.exact_depth_many(np.full(n, cx), np.full(n, cy), self.alpha, self.theta, self.r, self.r1,
+                           self.r2, self.h, self._out, self._code)
+        return self._out.copy()
+
+    def many(self, offsets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Profiles for k offsets at once, shape (k, n)."""
+        k, n = offsets.shape[0], self.alpha.size
+        cx = np.repeat(offsets[:, 0], n)
+        cy = np.repeat(offsets[:, 1], n)
+        al = np.tile(self.alpha, k)
+        out = np.empty(k * n)
+        code = np.empty(k * n, dtype=np.int8)
+        K.exact_depth_many(cx, cy, al, self.theta, self.r, self.r1, self.r2, self.h, out, code)
+        return out.reshape(k, n)
+
+
+def _soft_l1(r: NDArray[np.float64], s: float) -> float:
+    return float(np.sum(2.0 * (np.sqrt(1.0 + (r / s) ** 2) - 1.0)))
+
+
+def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
+               max_distance_mm: float | None = None) -> HoleEstimate:
+    """Least-squares fit of (cx, cy, bias) to the profile; see the module docstring."""
+    n = p.alpha_deg.size
+    model = _Model(peg, tube, tilt_deg, p.alpha_deg)
+    scale = max(3.0 * math.hypot(p.noise_mm, MODEL_FLOOR_MM), 0.005)
+    dmax = max_distance_mm if max_distance_mm is not None else 1.6 * peg.radius_mm
+    # candidate directions: each minimum's kinked-fit bottom (or the minimum itself)
+    dirs: list[float] = []
+    for i in candidate_minima(p):
+        k = fit_kink(p, float(p.alpha_deg[i]))
+        dirs.append(k.alpha0_deg if math.isfinite(k.depth_mm) else float(p.alpha_deg[i]))
+    if not dirs:
+        return HoleEstimate.failure("fit", "no minimum to start from", n)
+    # coarse search along each direction, on every third sample
+    dist = np.linspace(0.0, dmax, 17)[1:]
+    phis = np.deg2rad(np.array(dirs))
+    starts = np.stack([-np.outer(np.cos(phis), dist).ravel(), -np.outer(np.sin(phis), dist).ravel()], -1)
+    sub = slice(0, None, 3)
+    coarse = _Model(peg, tube, tilt_deg, p.alpha_deg[sub])
+    resid = p.depth_mm[sub][None, :] - coarse.many(starts)
+    bias = np.median(resid, axis=1)
+    cost = np.array([_soft_l1(resid[j] - bias[j], scale) for j in range(starts.shape[0])])
+    # polish the best start of the two best distinct directions
+    picked: list[int] = []
+    for j in np.argsort(cost):
+        hd = math.degrees(math.atan2(-starts[j, 1], -starts[j, 0]))
+        if all(abs(angle_diff_deg(hd, math.degrees(math.atan2(-starts[q, 1], -starts[q, 0])))) > 20.0
+               for q in picked):
+            picked.append(int(j))
+        if len(picked) == 2:
+            break
+
+    def fun(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray(model(x[0], x[1]) + x[2] - p.depth_mm)
+
+    results = []
+    for j in picked:
+        x0 = np.array([starts[j, 0], starts[j, 1], bias[j]])
+        res = least_squares(fun, x0, loss="soft_l1", f_scale=scale, diff_step=1e-6,
+                            x_scale=np.array([1.0, 1.0, 0.1]), max_nfev=80, xtol=1e-10,
+                            ftol=1e-10)
+        hd = wrap_deg(math.degrees(math.atan2(-res.x[1], -res.x[0])))
+        results.append((float(res.cost), hd, res))
+    results.sort(key=lambda t: t[0])
+    best_cost, hole_dir, best = results[0]
+    alt = [t for t in results[1:] if abs(angle_diff_deg(t[1], hole_dir)) > ALTERNATIVE_DEG]
+    r_final = best.fun
+    inlier = np.abs(r_final) < 3.0 * scale
+    rms = float(np.sqrt(np.mean(r_final[inlier] ** 2))) if inlier.any() else math.inf
+    if inlier.mean() < 0.7 or rms > max(3.0 * p.noise_mm, 0.02):
+        return HoleEstimate.failure(
+            "fit", f"the exact model does not explain the profile (rms {rms:.3f} mm, "
+            f"{100 * inlier.mean():.0f} % inliers)", n)
+    J = best.jac[inlier]
+    dof = max(int(inlier.sum()) - 3, 1)
+    s2 = float(np.sum(r_final[inlier] ** 2)) / dof
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((3, 3), np.nan)
+    cx, cy, b = (float(v) for v in best.x)
+    d = math.hypot(cx, cy)
+    sig_xy = math.sqrt(max(cov[0, 0] + cov[1, 1], 0.0)) if np.all(np.isfinite(cov)) else math.nan
+    # direction uncertainty: the offset covariance across the radial direction, over the distance
+    if d > 1e-9 and np.all(np.isfinite(cov)):
+        tang = np.array([-cy / d, cx / d])
+        sig_dir = math.degrees(math.sqrt(max(tang @ cov[:2, :2] @ tang, 0.0)) / d)
+    else:
+        sig_dir = math.nan
+    # confidence: posterior odds of the best hypothesis against the best one with the hole
+    # elsewhere; least_squares' cost is ~ half the sum of squares, so delta chi^2 = 2 dcost / s2
+    if alt:
+        dchi2 = 2.0 * (alt[0][0] - best_cost) / max(s2, 1e-12)
+        conf = float(1.0 / (1.0 + math.exp(-min(max(dchi2, -700.0), 700.0) / 2.0)))
+        rejected = alt[0][1]
+    else:
+        conf, rejected = 1.0, None
+    return HoleEstimate(True, hole_dir, "fit", offset_mm=(cx, cy), offset_sigma_mm=sig_xy,
+                        direction_sigma_deg=sig_dir, confidence=conf,
+                        rejected_direction_deg=rejected, depth_bias_mm=b, n_samples=n,
+                        details={"rms_mm": rms, "nfev": int(best.nfev),
+                                 "inlier_frac": float(inlier.mean())})

@@ -1,0 +1,145 @@
+"""Minimum-based hole direction: the paper's argmin, and the cusp classifier built on its remark.
+
+The paper notes (Sec. III) that the hole-ward minimum is a narrow, non-differentiable dip (two
+rim contacts on the inner edge meet there), while the outer-rim minimum is wide and smooth.
+``cusp`` turns that into a test. Around each candidate minimum it fits a kinked model
+z = z0 + kL x- + kR x+ + q x^2, with x = alpha - alpha0 and alpha0 free. The jump of slope
+kR - kL, in units of its standard error, separates a cusp from a smooth bottom.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pegtube.estimation.estimate import HoleEstimate, angle_diff_deg, wrap_deg
+from pegtube.estimation.profile_data import CleanProfile
+
+SMOOTH_BANDWIDTH_DEG = 2.0  # Gaussian smoothing used only to find candidate minima
+MIN_SEPARATION_DEG = 40.0  # candidate minima closer than this are one minimum
+KINK_WINDOW_DEG = 16.0  # half-width of the window in which a minimum's shape is judged
+KINK_T_MIN = 4.0  # slope jump, in standard errors, needed to call a minimum a cusp
+
+
+def _circ_dist(a: NDArray[np.float64], b: float) -> NDArray[np.float64]:
+    return np.abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def smooth(p: CleanProfile, bandwidth_deg: float = SMOOTH_BANDWIDTH_DEG) -> NDArray[np.float64]:
+    """Circular Gaussian smoothing of the depths in angle (uneven spacing allowed), O(n m)."""
+    a, n = p.alpha_deg, p.alpha_deg.size
+    spacing = 360.0 / n
+    m = min(math.ceil(3.0 * bandwidth_deg / spacing) + 2, (n - 1) // 2)
+    idx = (np.arange(n)[:, None] + np.arange(-m, m + 1)[None, :]) % n
+    dist = np.abs((a[idx] - a[:, None] + 180.0) % 360.0 - 180.0)
+    w = np.exp(-0.5 * (dist / bandwidth_deg) ** 2)
+    return np.asarray((w * p.depth_mm[idx]).sum(axis=1) / w.sum(axis=1))
+
+
+def candidate_minima(p: CleanProfile, max_count: int = 3) -> list[int]:
+    """Indices of the deepest well-separated local minima of the smoothed profile."""
+    z = smooth(p)
+    order = np.argsort(z)
+    chosen: list[int] = []
+    for i in order:
+        a = p.alpha_deg[i]
+        if any(_circ_dist(np.array([p.alpha_deg[j]]), a)[0] < MIN_SEPARATION_DEG for j in chosen):
+            continue
+        near = _circ_dist(p.alpha_deg, a) < MIN_SEPARATION_DEG / 2
+        if z[i] <= z[near].min() + 1e-12:
+            chosen.append(int(i))
+        if len(chosen) == max_count:
+            break
+    return chosen
+
+
+@dataclass(frozen=True)
+class Kink:
+    """Shape of one minimum: where its bottom is and how sharply the slope turns there."""
+
+    alpha0_deg: float
+    depth_mm: float
+    slope_jump: float  # kR - kL [mm/deg]
+    t_stat: float  # slope_jump / standard error
+    n: int
+
+
+def fit_kink(p: CleanProfile, alpha_c: float, window_deg: float = KINK_WINDOW_DEG) -> Kink:
+    """Fit z = z0 + kL x- + kR x+ + q x^2 around ``alpha_c``, scanning alpha0 for the best fit."""
+    x_all = (p.alpha_deg - alpha_c + 180.0) % 360.0 - 180.0
+    sel = np.abs(x_all) <= window_deg
+    x, z = x_all[sel], p.depth_mm[sel]
+    if x.size < 8:
+        return Kink(alpha_c, math.nan, 0.0, 0.0, int(x.size))
+    # every trial alpha0 at once: batched normal equations, one 4x4 solve per trial
+    a0s = np.arange(-window_deg / 2, window_deg / 2 + 1e-9, 0.1)
+    u = x[None, :] - a0s[:, None]  # (t, m)
+    A = np.stack([np.ones_like(u), np.minimum(u, 0.0), np.maximum(u, 0.0), u * u], -1)  # (t, m, 4)
+    ata = np.einsum("tmi,tmj->tij", A, A)
+    atz = np.einsum("tmi,m->ti", A, z)
+    good = np.linalg.cond(ata) < 1e12
+    if not good.any():
+        return Kink(alpha_c, math.nan, 0.0, 0.0, int(x.size))
+    coefs = np.full((a0s.size, 4), np.nan)
+    coefs[good] = np.linalg.solve(ata[good], atz[good][..., None])[..., 0]
+    rss_all = np.where(good, np.sum((np.einsum("tmi,ti->tm", A, np.nan_to_num(coefs)) - z) ** 2,
+                                    axis=1), np.inf)
+    t = int(np.argmin(rss_all))
+    rss, a0, coef = float(rss_all[t]), float(a0s[t]), coefs[t]
+    ata_best = ata[t]
+    dof = max(x.size - 5, 1)
+    s2 = max(rss / dof, 1e-12)
+    cov = s2 * np.linalg.pinv(ata_best)
+    jump = float(coef[2] - coef[1])
+    se = math.sqrt(max(cov[1, 1] + cov[2, 2] - 2 * cov[1, 2], 1e-30))
+    return Kink(wrap_deg(alpha_c + a0), float(coef[0]), jump, jump / se, int(x.size))
+
+
+def locate_argmin(p: CleanProfile) -> HoleEstimate:
+    """The paper's Algorithm III.2: the hole is where the (cleaned) profile is lowest."""
+    i = int(np.argmin(p.depth_mm))
+    cands = candidate_minima(p)
+    alpha = float(p.alpha_deg[i])
+    rejected = None
+    margin = math.nan
+    for j in cands:
+        if abs(angle_diff_deg(float(p.alpha_deg[j]), alpha)) > MIN_SEPARATION_DEG:
+            rejected = float(p.alpha_deg[j])
+            margin = float(smooth(p)[j] - p.depth_mm[i])
+            break
+    # confidence: how many noise sigmas separate the deepest point from the other minimum
+    conf = 1.0 if rejected is None else float(1.0 - math.exp(-max(margin, 0.0) / max(p.noise_mm, 1e-4)))
+    return HoleEstimate(True, wrap_deg(alpha), "argmin", confidence=conf,
+                        rejected_direction_deg=rejected, n_samples=p.alpha_deg.size,
+                        details={"depth_mm": float(p.depth_mm[i]), "margin_mm": margin})
+
+
+def locate_cusp(p: CleanProfile) -> HoleEstimate:
+    """The hole-ward minimum is the sharp one: choose the candidate with the largest slope jump."""
+    cands = candidate_minima(p)
+    if not cands:
+        return HoleEstimate.failure("cusp", "no minimum found in the profile", p.alpha_deg.size)
+    kinks = [fit_kink(p, float(p.alpha_deg[i])) for i in cands]
+    order = sorted(range(len(kinks)), key=lambda k: -kinks[k].t_stat)
+    best = kinks[order[0]]
+    others = [kinks[k] for k in order[1:]]
+    if best.t_stat < KINK_T_MIN:
+        if len(cands) == 1:
+            # a single minimum with no other dip: the peg leans into the hole only once
+            only = kinks[0]
+            return HoleEstimate(True, only.alpha0_deg, "cusp", confidence=0.5,
+                                reason="single minimum without a clear cusp",
+                                n_samples=p.alpha_deg.size, details={"kink_t": only.t_stat})
+        return HoleEstimate.failure(
+            "cusp", f"no minimum is sharp enough to be the hole (best slope jump {best.t_stat:.1f} "
+            f"standard errors, {KINK_T_MIN:g} needed)", p.alpha_deg.size)
+    second_t = others[0].t_stat if others else 0.0
+    conf = float(1.0 / (1.0 + math.exp(-(best.t_stat - max(second_t, 0.0) - KINK_T_MIN) / 2.0)))
+    return HoleEstimate(True, best.alpha0_deg, "cusp", confidence=conf,
+                        rejected_direction_deg=others[0].alpha0_deg if others else None,
+                        n_samples=p.alpha_deg.size,
+                        details={"kink_t": best.t_stat, "rejected_kink_t": second_t,
+                                 "cusp_depth_mm": best.depth_mm})

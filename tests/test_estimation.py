@@ -1,0 +1,131 @@
+"""Hole localization: cleaning, each method's behaviour, failures, and the paper's claims."""
+
+import math
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+from pegtube.estimation import ProfileNoise, angle_diff_deg, clean_profile
+
+PEG, TUBE, TILT = pt.Peg(9.42), pt.Tube(9.70, 12.65), 7.5
+FIG5 = (-7.53, -7.2)
+
+
+def ideal(offset, n=360):
+    a = np.arange(n) * 360.0 / n
+    return a, pt.depth_profile(PEG, TUBE, TILT, offset, a).depth_mm
+
+
+def test_clean_profile_drops_nan_rejects_spikes_and_wraps():
+    a, d = ideal(FIG5)
+    d = d.copy()
+    d[[10, 200]] += [0.8, -0.6]
+    d[50] = np.nan
+    c = clean_profile(a + 720.0, d)
+    assert not isinstance(c, str)
+    assert c.dropped == 1 and c.spikes == 2 and c.alpha_deg.size == 357
+    assert np.all(np.diff(c.alpha_deg) > 0) and c.alpha_deg.max() < 360
+
+
+def test_clean_profile_reports_gaps_and_too_few_samples():
+    a, d = ideal(FIG5)
+    keep = (a < 100) | (a > 150)
+    assert "gap of" in clean_profile(a[keep], d[keep])
+    assert "too few samples" in clean_profile(a[:20], d[:20])
+    with pytest.raises(pt.PegtubeError, match="equal length"):
+        clean_profile(a, d[:-1])
+
+
+def test_beyond_safe_offset_argmin_points_away_cusp_and_fit_find_the_hole():
+    a, d = ideal(FIG5)
+    hole = pt.hole_direction_deg(FIG5)
+    arg = pt.locate(a, d, PEG, TUBE, TILT, "argmin")
+    assert abs(angle_diff_deg(arg.hole_direction_deg, hole)) > 170  # the paper's failure mode
+    assert abs(angle_diff_deg(arg.rejected_direction_deg, hole)) < 1.0
+    cusp = pt.locate(a, d, PEG, TUBE, TILT, "cusp")
+    assert abs(angle_diff_deg(cusp.hole_direction_deg, hole)) < 0.5
+    fit = pt.locate(a, d, PEG, TUBE, TILT, "fit")
+    assert abs(angle_diff_deg(fit.hole_direction_deg, hole)) < 0.01
+    np.testing.assert_allclose(fit.offset_mm, FIG5, atol=1e-4)
+    assert fit.confidence > 0.999 and abs(fit.depth_bias_mm) < 1e-4
+    assert abs(angle_diff_deg(fit.rejected_direction_deg, hole)) > 150
+
+
+def test_fit_recovers_offset_and_bias_with_uncertainty():
+    rng = np.random.default_rng(11)
+    errs, sig = [], []
+    for _ in range(30):
+        d = rng.uniform(2, 9)
+        ph = rng.uniform(0, 2 * np.pi)
+        s = pt.synthetic_profile(PEG, TUBE, TILT, (d * np.cos(ph), d * np.sin(ph)), rng)
+        e = pt.locate(s.alpha_deg, s.depth_mm, PEG, TUBE, TILT, "fit")
+        assert e, e.reason
+        errs.append(np.hypot(*(np.array(e.offset_mm) - s.true_offset_mm)))
+        sig.append(e.offset_sigma_mm)
+        assert abs(e.depth_bias_mm - s.depth_bias_mm) < 0.02
+    errs, sig = np.array(errs), np.array(sig)
+    assert np.median(errs) < 0.05
+    # the stated 1-sigma is the right size: most errors within 3 sigma, not all within 0.3 sigma
+    assert np.mean(errs < 3 * sig + 0.01) > 0.8 and np.mean(errs < 0.3 * sig) < 0.5
+
+
+def test_failures_are_falsy_with_a_reason():
+    a = np.linspace(0, 360, 200, endpoint=False)
+    flat = np.full_like(a, 9.42 * math.sin(math.radians(7.5)))
+    est = pt.locate(a, flat, PEG, TUBE, TILT, "fit")
+    assert not est and "flat" in est.reason and math.isnan(est.hole_direction_deg)
+    est = pt.locate(a[:10], flat[:10], PEG, TUBE, TILT)
+    assert not est and "too few samples" in est.reason
+    with pytest.raises(pt.PegtubeError, match="allowed: auto, argmin, cusp, fit, particle"):
+        pt.locate(a, flat, PEG, TUBE, TILT, "magic")
+    assert est.to_dict()["hole_direction_deg"] is None
+
+
+def _direction_success(e, true_offset, clearance):
+    d = float(np.hypot(*true_offset))
+    err = abs(angle_diff_deg(e.hole_direction_deg, float(pt.hole_direction_deg(true_offset))))
+    return bool(e) and (d < clearance or (err < 90 and d * math.sin(math.radians(err)) < clearance))
+
+
+@pytest.mark.parametrize("lo,hi,trials,target", [(0.0, 1.0, 200, 0.99), (1.0, 1.3, 100, 0.95)])
+def test_auto_meets_the_direction_targets_on_the_paper_geometry(lo, hi, trials, target):
+    """sigma = 0.02 mm and every robot imperfection of ProfileNoise: >= 99 % up to r, >= 95 % to 1.3 r.
+
+    Success = the straight advance along the estimate passes within the clearance of the axis.
+    """
+    rng = np.random.default_rng([7, int(lo * 10)])
+    ok = 0
+    for _ in range(trials):
+        d = rng.uniform(lo, hi) * PEG.radius_mm
+        ph = rng.uniform(0, 2 * np.pi)
+        s = pt.synthetic_profile(PEG, TUBE, TILT, (d * np.cos(ph), d * np.sin(ph)), rng,
+                                 ProfileNoise(depth_sigma_mm=0.02))
+        e = pt.locate(s.alpha_deg, s.depth_mm, PEG, TUBE, TILT, "auto")
+        ok += _direction_success(e, s.true_offset_mm, TUBE.inner_radius_mm - PEG.radius_mm)
+    assert ok / trials >= target
+
+
+def test_particle_filter_baseline_localizes():
+    rng = np.random.default_rng(5)
+    errs = []
+    for _ in range(6):
+        ph = rng.uniform(0, 2 * np.pi)
+        s = pt.synthetic_profile(PEG, TUBE, TILT, (7 * np.cos(ph), 7 * np.sin(ph)), rng)
+        e = pt.locate(s.alpha_deg, s.depth_mm, PEG, TUBE, TILT, "particle", rng=rng)
+        assert e and e.method == "particle"
+        errs.append(np.hypot(*(np.array(e.offset_mm) - s.true_offset_mm)))
+    assert np.median(errs) < 1.0
+
+
+def test_paper_sensitivity_claims_recomputed():
+    """Sec. IV-B: minima depth difference and direction error per 0.1 mm (paper: 0.526 / 6 deg)."""
+    c = ((9.70 + 12.65) / 2, 0.0)
+    p = pt.depth_profile(PEG, TUBE, TILT, c, step_deg=0.01)
+    a, d = p.alpha_deg, p.depth_mm
+    i_h = int(np.argmin(np.where(np.abs(a - 180) < 30, d, np.inf)))
+    i_o = int(np.argmin(np.where(np.abs(a - 180) > 90, d, np.inf)))
+    assert a[i_h] == pytest.approx(180.0, abs=0.01)
+    assert d[i_h] - d[i_o] == pytest.approx(0.507, abs=0.002)
+    step = next(k for k in range(1, a.size) if d[(i_h + k) % a.size] > d[i_h] + 0.1) * 0.01
+    assert step == pytest.approx(5.9, abs=0.1)
