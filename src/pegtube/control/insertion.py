@@ -1,0 +1,487 @@
+"""The paper's Algorithm III.2 as an explicit state machine over the :class:`Robot` protocol.
+
+Phases: approach, guarded descent until the contact force, settle, tilted rotation under force
+control recording (alpha, z, wrench), locate, straighten, advance toward the hole until the
+vertical force drops or the peg sinks by d, insert. The checks of the paper's Sec. IV are all here:
+
+* re-search when the peg has moved more than its radius without finding the hole;
+* a peg that enters without touching is released into the hole, with no search;
+* a found hole location is remembered. The next peg goes straight there with a guarded move, and
+  the search starts again if that move hits the tube surface;
+* safety: a force limit that retracts and reports, a timeout for every phase, workspace limits.
+
+Every phase is logged, and an episode returns an :class:`EpisodeResult` that can be saved as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pegtube.control.force import Admittance
+from pegtube.control.robot import Robot, ToolPose
+from pegtube.estimation import HoleEstimate, locate
+from pegtube.geometry import Peg, Tube
+
+
+@dataclass(frozen=True)
+class InsertionConfig:
+    """Parameters of the search-and-insert procedure. mm, deg, N, s.
+
+    Attributes:
+        tilt_deg: search tilt theta.
+        contact_force_n: F_desired held during rotation and advance.
+        touch_force_n: the guarded descent stops when Fz reaches this.
+        surface_z_mm: the robot's belief of the tube top's height (vision); depth = z - this.
+        approach_height_mm: height above the surface from which the descent starts.
+        descent_speed_mm_s: guarded descent speed (slow: the paper warns of impact thrust).
+        rotation_time_s: duration of the 360 deg rotation.
+        straighten_time_s: duration of the tilt back to vertical.
+        advance_speed_mm_s: creeping speed along the hole direction (the paper's k).
+        move_speed_mm_s: speed of free moves and of the move to a fitted hole position.
+        drop_force_frac: the hole is found when Fz < this x F_desired ...
+        drop_depth_mm: ... or when the peg sinks this much (d) below its on-face height.
+        insert_depth_mm: final depth of the cap centre below the tube top.
+        insert_speed_mm_s: insertion speed.
+        force_limit_n: any force magnitude above this retracts and aborts.
+        jam_force_n: a vertical force above this during insertion is a jam: retract, abort.
+        max_searches: rotations allowed per episode.
+        workspace_radius_mm: allowed distance of the tool from its start, horizontally.
+        timeout_factor: a phase times out after this x its nominal duration + 2 s.
+        method: localization method for :func:`pegtube.locate`.
+        use_offset: move straight to the fitted hole position when the method gives one.
+    """
+
+    tilt_deg: float = 7.5
+    contact_force_n: float = 5.0
+    touch_force_n: float = 1.5
+    surface_z_mm: float = 0.0
+    approach_height_mm: float = 2.0
+    descent_speed_mm_s: float = 4.0
+    rotation_time_s: float = 6.0
+    straighten_time_s: float = 0.6
+    advance_speed_mm_s: float = 2.0
+    move_speed_mm_s: float = 10.0
+    drop_force_frac: float = 0.4
+    drop_depth_mm: float = 0.3
+    insert_depth_mm: float = 12.0
+    insert_speed_mm_s: float = 8.0
+    force_limit_n: float = 40.0
+    jam_force_n: float = 25.0
+    max_searches: int = 2
+    workspace_radius_mm: float = 30.0
+    timeout_factor: float = 3.0
+    method: str = "auto"
+    use_offset: bool = True
+    admittance_damping_n_s_per_mm: float = 2.0
+
+
+@dataclass
+class PhaseRecord:
+    """One phase of an episode: name, robot-time span [s] and what happened."""
+
+    name: str
+    start_s: float
+    end_s: float = math.nan
+    note: str = ""
+
+
+@dataclass
+class EpisodeResult:
+    """What an episode did. JSON-serialisable via :meth:`to_dict`.
+
+    ``profile`` holds the rotation's samples: ``alpha_deg``, ``depth_mm`` (cap-centre height above
+    the tube top, as the robot measured it), ``fz_raw_n``, ``fz_filtered_n``, ``time_s``.
+    ``trace`` holds every cycle: ``time_s``, ``x_mm``, ``y_mm``, ``z_mm``, ``tilt_deg``,
+    ``fz_raw_n``, ``fz_filtered_n``, ``phase``.
+    """
+
+    success: bool = False
+    outcome: str = "not run"
+    hole_direction_deg: float | None = None
+    estimated_offset_mm: list[float] | None = None
+    estimate: dict[str, Any] | None = None
+    searches: int = 0
+    entered_without_touching: bool = False
+    used_known_hole: bool = False
+    true_hole_direction_deg: float | None = None  # filled in by a simulator, never by a robot
+    true_offset_mm: list[float] | None = None
+    robot_time_s: float = 0.0
+    path_length_mm: float = 0.0
+    peak_force_n: float = 0.0
+    phases: list[PhaseRecord] = field(default_factory=list)
+    log: list[str] = field(default_factory=list)
+    profile: dict[str, list[float]] = field(default_factory=dict)
+    trace: dict[str, list[float]] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def phase_times_s(self) -> dict[str, float]:
+        """Total robot time per phase name [s]."""
+        out: dict[str, float] = {}
+        for p in self.phases:
+            out[p.name] = out.get(p.name, 0.0) + (p.end_s - p.start_s)
+        return out
+
+    def to_dict(self, with_trace: bool = True) -> dict[str, Any]:
+        d = asdict(self)
+        d["phase_times_s"] = self.phase_times_s()
+        if not with_trace:
+            d.pop("trace")
+        return _clean(d)
+
+    def save(self, path: str | Path) -> Path:
+        """Write as JSON (atomically)."""
+        from pegtube.cli import atomic_write_text
+
+        return atomic_write_text(path, json.dumps(self.to_dict()))
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+class Abort(Exception):
+    """An episode must stop: the reason is the outcome."""
+
+
+_PHASE_IDS = {n: i for i, n in enumerate(
+    ["approach", "descend", "settle", "rotate", "locate", "straighten", "advance", "insert",
+     "retract", "known-hole"])}
+
+
+class InsertionController:
+    """Runs the search-and-insert procedure on any :class:`Robot`.
+
+    Args:
+        robot: the robot (simulated or real).
+        peg, tube: the parts (for localization and the radius check).
+        config: the procedure's parameters.
+        log: called with every log line (e.g. ``print``); lines are also kept in the result.
+    """
+
+    def __init__(self, robot: Robot, peg: Peg, tube: Tube, config: InsertionConfig | None = None,
+                 log: Callable[[str], None] | None = None) -> None:
+        self.robot, self.peg, self.tube = robot, peg, tube
+        self.cfg = config or InsertionConfig()
+        self._log_cb = log
+        self.known_hole_xy_mm: tuple[float, float] | None = None
+        self.adm = Admittance(self.cfg.contact_force_n, self.cfg.admittance_damping_n_s_per_mm)
+
+    # --- the episode -------------------------------------------------------------------------
+    def run(self) -> EpisodeResult:
+        """One peg: search (unless a hole is remembered) and insert."""
+        self.res = res = EpisodeResult()
+        self._trace: dict[str, list[float]] = {k: [] for k in (
+            "time_s", "x_mm", "y_mm", "z_mm", "tilt_deg", "fz_raw_n", "fz_filtered_n", "phase")}
+        self._phase = "approach"
+        start = self.robot.read_pose()
+        self._start_xy = (start.x_mm, start.y_mm)
+        self._last = start
+        try:
+            if self.known_hole_xy_mm is not None and self._try_known_hole():
+                pass
+            else:
+                self._search_and_insert()
+            res.success = True
+            res.outcome = "inserted"
+        except Abort as exc:
+            res.outcome = str(exc)
+            self._log(f"abort: {exc}")
+            self._retract()
+        finally:
+            self._end_phase()
+            self.robot.stop()
+            res.robot_time_s = self.robot.time_s()
+            res.trace = self._trace
+        return res
+
+    def _search_and_insert(self) -> None:
+        cfg, res = self.cfg, self.res
+        p = self.robot.read_pose()
+        z_top = cfg.surface_z_mm + cfg.approach_height_mm
+        self._begin("approach")
+        self._move_to(p.moved(z_mm=z_top, tilt_deg=cfg.tilt_deg, azimuth_deg=0.0))
+        self._begin("descend")
+        if not self._guarded_descent(tilted=True):
+            res.entered_without_touching = True
+            self._log("the peg entered without touching the tube: releasing it into the hole")
+            self._begin("straighten")
+            self._straighten(force_control=False)
+            self._begin("insert")
+            self._insert()
+            return
+        while True:
+            res.searches += 1
+            if res.searches > cfg.max_searches:
+                raise Abort(f"hole not found after {cfg.max_searches} searches")
+            self._begin("settle")
+            self._hold_force(0.3)
+            est = self._rotate_and_locate()
+            self._begin("straighten")
+            self._straighten(force_control=True)
+            self._begin("advance")
+            if self._advance(est):
+                break
+            self._log("moved more than the peg radius without finding the hole: searching again")
+            self._begin("approach")
+            p = self.robot.read_pose()
+            self._move_to(p.moved(z_mm=z_top, tilt_deg=cfg.tilt_deg, azimuth_deg=0.0))
+            self._begin("descend")
+            if not self._guarded_descent(tilted=True):
+                res.entered_without_touching = True
+                self._begin("straighten")
+                self._straighten(force_control=False)
+                break
+        self._begin("insert")
+        self._insert()
+
+    def _try_known_hole(self) -> bool:
+        """Guarded move to the remembered hole; False (search instead) if it hits the surface."""
+        cfg = self.cfg
+        assert self.known_hole_xy_mm is not None
+        hx, hy = self.known_hole_xy_mm
+        self._begin("known-hole")
+        self._log(f"going to the remembered hole at ({hx:.3f}, {hy:.3f}) mm")
+        p = self.robot.read_pose()
+        self._move_to(p.moved(z_mm=cfg.surface_z_mm + cfg.approach_height_mm))
+        self._move_to(ToolPose(hx, hy, cfg.surface_z_mm + cfg.approach_height_mm))
+        if self._guarded_descent(tilted=False):
+            self._log("the guarded move hit the tube surface: the remembered hole is wrong, searching")
+            self.known_hole_xy_mm = None
+            self._search_and_insert()
+            return True
+        self.res.used_known_hole = True
+        self._begin("insert")
+        self._insert()
+        return True
+
+    # --- phases ------------------------------------------------------------------------------
+    def _guarded_descent(self, tilted: bool) -> bool:
+        """Lower until Fz >= touch force (True) or until the peg is clearly inside the hole (False)."""
+        cfg = self.cfg
+        p = self.robot.read_pose()
+        z = p.z_mm
+        # a tilted peg rests on the face at r sin(theta); well below that, it is in the hole
+        floor = cfg.surface_z_mm - cfg.drop_depth_mm - 1.0
+        if tilted:
+            floor += self.peg.radius_mm * math.sin(math.radians(cfg.tilt_deg))
+        dz = cfg.descent_speed_mm_s * self.robot.period_s
+        budget = (p.z_mm - floor) / cfg.descent_speed_mm_s
+        t_end = self.robot.time_s() + cfg.timeout_factor * budget + 2.0
+        while True:
+            w = self._step(p.moved(z_mm=z))
+            if w >= cfg.touch_force_n:
+                self._log(f"contact at z = {self._last.z_mm:.4f} mm (Fz {w:.2f} N)")
+                return True
+            if self._last.z_mm < floor:
+                return False
+            z -= dz
+            self._check_time(t_end)
+
+    def _hold_force(self, duration_s: float) -> None:
+        """Admittance on z at the current pose."""
+        p = self.robot.read_pose()
+        z = p.z_mm
+        n = max(1, round(duration_s / self.robot.period_s))
+        for _ in range(n):
+            fz = self._filtered_fz()
+            z += self.adm.dz_mm(fz, self.robot.period_s)
+            self._step(p.moved(z_mm=z))
+
+    def _rotate_and_locate(self) -> HoleEstimate:
+        cfg = self.cfg
+        self._begin("rotate")
+        p = self.robot.read_pose()
+        z = p.z_mm
+        n = max(36, round(cfg.rotation_time_s / self.robot.period_s))
+        a0 = p.azimuth_deg
+        prof: dict[str, list[float]] = {k: [] for k in ("alpha_deg", "depth_mm", "fz_raw_n",
+                                                        "fz_filtered_n", "time_s")}
+        t_end = self.robot.time_s() + cfg.timeout_factor * cfg.rotation_time_s + 2.0
+        for k in range(n):
+            fz = self._filtered_fz()
+            z += self.adm.dz_mm(fz, self.robot.period_s)
+            self._step(p.moved(z_mm=z, azimuth_deg=a0 + 360.0 * (k + 1) / n))
+            m = self._last
+            prof["alpha_deg"].append(m.azimuth_deg)
+            prof["depth_mm"].append(m.z_mm - cfg.surface_z_mm)
+            raw = self.robot.read_wrench(filtered=False).fz_n
+            prof["fz_raw_n"].append(raw)
+            prof["fz_filtered_n"].append(self._filtered_fz())
+            prof["time_s"].append(self.robot.time_s())
+            self._check_time(t_end)
+        self.res.profile = prof
+        self._begin("locate")
+        est = locate(prof["alpha_deg"], prof["depth_mm"], self.peg, self.tube, cfg.tilt_deg,
+                     cfg.method)
+        self.res.estimate = est.to_dict()
+        if not est:
+            raise Abort(f"hole not found: {est.reason}")
+        self.res.hole_direction_deg = est.hole_direction_deg
+        if est.offset_mm is not None:
+            self.res.estimated_offset_mm = [float(est.offset_mm[0]), float(est.offset_mm[1])]
+        self._log(f"hole direction {est.hole_direction_deg:.2f} deg ({est.method}, confidence "
+                  f"{est.confidence:.3f})" + (f", offset ({est.offset_mm[0]:.3f}, "
+                                              f"{est.offset_mm[1]:.3f}) mm" if est.offset_mm else ""))
+        self._est = est
+        return est
+
+    def _straighten(self, force_control: bool) -> None:
+        cfg = self.cfg
+        p = self.robot.read_pose()
+        z = p.z_mm
+        n = max(1, round(cfg.straighten_time_s / self.robot.period_s))
+        for k in range(n):
+            if force_control:
+                z += self.adm.dz_mm(self._filtered_fz(), self.robot.period_s)
+            self._step(p.moved(z_mm=z, tilt_deg=cfg.tilt_deg * (1 - (k + 1) / n)))
+
+    def _advance(self, est: HoleEstimate) -> bool:
+        """Move toward the hole under force control until the force drops; False if past r."""
+        cfg = self.cfg
+        p = self.robot.read_pose()
+        z = p.z_mm
+        z_face = p.z_mm  # vertical peg on the face
+        phi = math.radians(est.hole_direction_deg)
+        ux, uy = math.cos(phi), math.sin(phi)
+        # with a fitted offset, move fast to just short of the hole, then creep past it
+        fast_mm = 0.0
+        if cfg.use_offset and est.offset_mm is not None:
+            gap = self.tube.inner_radius_mm - self.peg.radius_mm
+            fast_mm = max(0.0, math.hypot(*est.offset_mm) - 3.0 * gap - 0.3)
+        clearance = self.tube.inner_radius_mm - self.peg.radius_mm
+        # the paper's check: re-search after moving the peg radius without finding the hole; after a
+        # fast move to a fitted position, a short creep past it is all that should be needed
+        limit = max(self.peg.radius_mm, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
+        travelled = 0.0
+        t_end = self.robot.time_s() + cfg.timeout_factor * (
+            fast_mm / cfg.move_speed_mm_s + limit / cfg.advance_speed_mm_s) + 2.0
+        x, y = p.x_mm, p.y_mm
+        while travelled < limit:
+            v = cfg.move_speed_mm_s if travelled < fast_mm else cfg.advance_speed_mm_s
+            step = v * self.robot.period_s
+            x += ux * step
+            y += uy * step
+            travelled += step
+            fz = self._filtered_fz()
+            z += self.adm.dz_mm(fz, self.robot.period_s)
+            self._step(ToolPose(x, y, z))
+            if (self._filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n
+                    or self._last.z_mm < z_face - cfg.drop_depth_mm):
+                self._log(f"force dropped after {travelled:.3f} mm: the peg is over the hole")
+                self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
+                return True
+            self._check_time(t_end)
+        return False
+
+    def _insert(self) -> None:
+        cfg = self.cfg
+        p = self.robot.read_pose()
+        target = cfg.surface_z_mm - cfg.insert_depth_mm
+        z = p.z_mm
+        dz = cfg.insert_speed_mm_s * self.robot.period_s
+        t_end = self.robot.time_s() + cfg.timeout_factor * (p.z_mm - target) / cfg.insert_speed_mm_s + 2.0
+        while self._last.z_mm > target + 0.05:
+            z = max(target, z - dz)
+            fz = self._step(p.moved(z_mm=z, tilt_deg=0.0))
+            if fz > cfg.jam_force_n:
+                raise Abort(f"jammed during insertion at z = {self._last.z_mm:.3f} mm (Fz {fz:.1f} N)")
+            self._check_time(t_end)
+        self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
+        self._log(f"inserted to z = {self._last.z_mm:.3f} mm")
+
+    def _retract(self) -> None:
+        """Back up vertically to the approach height (best effort, never raises)."""
+        self._begin("retract")
+        try:
+            p = self.robot.read_pose()
+            top = self.cfg.surface_z_mm + self.cfg.approach_height_mm + 5.0
+            n = max(1, round((top - p.z_mm) / (self.cfg.move_speed_mm_s * self.robot.period_s)))
+            for k in range(n):
+                self.robot.command(p.moved(z_mm=p.z_mm + (top - p.z_mm) * (k + 1) / n))
+                self.robot.cycle()
+        except Exception as exc:  # noqa: BLE001 - retracting must not mask the abort reason
+            self._log(f"retract failed: {exc}")
+        self._end_phase()
+
+    # --- plumbing ----------------------------------------------------------------------------
+    def _move_to(self, target: ToolPose) -> None:
+        """Straight-line move with position control (no force loop), guarded by the force limit."""
+        p = self.robot.read_pose()
+        dist = math.dist((p.x_mm, p.y_mm, p.z_mm), (target.x_mm, target.y_mm, target.z_mm))
+        dtilt = abs(target.tilt_deg - p.tilt_deg)
+        dur = max(dist / self.cfg.move_speed_mm_s, dtilt / 20.0, self.robot.period_s)
+        n = max(1, round(dur / self.robot.period_s))
+        t_end = self.robot.time_s() + self.cfg.timeout_factor * dur + 2.0
+        for k in range(n):
+            s = (k + 1) / n
+            self._step(ToolPose(p.x_mm + (target.x_mm - p.x_mm) * s, p.y_mm + (target.y_mm - p.y_mm) * s,
+                                p.z_mm + (target.z_mm - p.z_mm) * s, p.tilt_deg + (target.tilt_deg - p.tilt_deg) * s,
+                                target.azimuth_deg))
+            self._check_time(t_end)
+
+    def _filtered_fz(self) -> float:
+        return self.robot.read_wrench(filtered=True).fz_n
+
+    def _step(self, pose: ToolPose) -> float:
+        """Command, cycle, read, record, check the force limit and workspace; returns filtered Fz."""
+        cfg = self.cfg
+        self.robot.command(pose)
+        self.robot.cycle()
+        m = self.robot.read_pose()
+        w = self.robot.read_wrench(filtered=True)
+        raw = self.robot.read_wrench(filtered=False)
+        self.res.path_length_mm += math.dist((m.x_mm, m.y_mm, m.z_mm),
+                                             (self._last.x_mm, self._last.y_mm, self._last.z_mm))
+        self._last = m
+        fmag = math.hypot(*w.force_n)
+        self.res.peak_force_n = max(self.res.peak_force_n, fmag)
+        tr = self._trace
+        tr["time_s"].append(self.robot.time_s())
+        tr["x_mm"].append(m.x_mm)
+        tr["y_mm"].append(m.y_mm)
+        tr["z_mm"].append(m.z_mm)
+        tr["tilt_deg"].append(m.tilt_deg)
+        tr["fz_raw_n"].append(raw.fz_n)
+        tr["fz_filtered_n"].append(w.fz_n)
+        tr["phase"].append(float(_PHASE_IDS.get(self._phase, -1)))
+        if fmag > cfg.force_limit_n:
+            raise Abort(f"force limit: {fmag:.1f} N > {cfg.force_limit_n:g} N in {self._phase}")
+        if math.dist((m.x_mm, m.y_mm), self._start_xy) > cfg.workspace_radius_mm:
+            raise Abort(f"workspace limit: {cfg.workspace_radius_mm:g} mm from the start in {self._phase}")
+        if m.z_mm < cfg.surface_z_mm - cfg.insert_depth_mm - 5.0:
+            raise Abort(f"workspace limit: below z = {cfg.surface_z_mm - cfg.insert_depth_mm - 5.0:g} mm")
+        return w.fz_n
+
+    def _check_time(self, t_end: float) -> None:
+        if self.robot.time_s() > t_end:
+            raise Abort(f"timeout in phase {self._phase}")
+
+    def _begin(self, name: str) -> None:
+        self._end_phase()
+        self._phase = name
+        self.res.phases.append(PhaseRecord(name, self.robot.time_s()))
+
+    def _end_phase(self) -> None:
+        if self.res.phases and math.isnan(self.res.phases[-1].end_s):
+            self.res.phases[-1].end_s = self.robot.time_s()
+
+    def _log(self, msg: str) -> None:
+        line = f"[{self.robot.time_s():7.3f} s] {self._phase:10s} {msg}"
+        self.res.log.append(line)
+        if self._log_cb is not None:
+            self._log_cb(line)

@@ -1,0 +1,89 @@
+"""The robot protocol: what the controller needs from a position-controlled robot with an F/T sensor.
+
+It is written for an industrial arm driven through a cyclic external interface (KUKA RSI, ABB EGM,
+UR RTDE, Fanuc DPM, ...). Every ``period_s`` the controller reads the tool pose (the robot's own
+forward kinematics, where the depth comes from) and the wrench, then sends the next Cartesian
+set-point. The simulated cell and the real adapters implement it. The controller imports nothing
+else.
+
+Frames and units: the robot base frame, z up along the tube axis. Millimetres, degrees, newtons,
+newton-metres. The tool centre point is the peg's bottom-cap centre. The tool orientation is
+given as a tilt from vertical and the azimuth of the lean, with no spin about the tool axis:
+R = Rz(azimuth) Ry(tilt) Rz(-azimuth). So a rotation sweep makes the peg roll on the edge
+instead of scrubbing it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+
+@dataclass(frozen=True)
+class ToolPose:
+    """Tool pose in the robot base frame.
+
+    Attributes:
+        x_mm, y_mm, z_mm: position of the peg's bottom-cap centre [mm].
+        tilt_deg: tilt of the peg axis from vertical [deg].
+        azimuth_deg: azimuth of the lean (the lowest rim point), counter-clockwise from +x [deg].
+    """
+
+    x_mm: float
+    y_mm: float
+    z_mm: float
+    tilt_deg: float = 0.0
+    azimuth_deg: float = 0.0
+
+    def moved(self, **changes: float) -> ToolPose:
+        """A copy with some fields changed."""
+        return ToolPose(**{**self.__dict__, **changes})
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """Force and torque that the environment applies to the tool, in the base frame.
+
+    ``force_n[2] > 0`` means the tube pushes the peg up.
+    """
+
+    force_n: tuple[float, float, float]
+    torque_nm: tuple[float, float, float]
+
+    @property
+    def fz_n(self) -> float:
+        return self.force_n[2]
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """A position-controlled robot with a wrist force/torque sensor, driven cyclically."""
+
+    @property
+    def period_s(self) -> float:
+        """Control period [s] (12 ms for KUKA RSI, the paper's 83.33 Hz)."""
+        ...
+
+    def time_s(self) -> float:
+        """Robot time since start [s]."""
+        ...
+
+    def read_pose(self) -> ToolPose:
+        """Measured tool pose (forward kinematics of the joint encoders)."""
+        ...
+
+    def read_wrench(self, filtered: bool = True) -> Wrench:
+        """Latest wrench; ``filtered`` is the real-time low-pass output, else the raw sample."""
+        ...
+
+    def command(self, pose: ToolPose) -> None:
+        """Set-point for the next cycle. The robot interpolates; keep steps small."""
+        ...
+
+    def cycle(self) -> None:
+        """Advance one control period (block until the next cycle on a real robot)."""
+        ...
+
+    def stop(self) -> None:
+        """Hold the current pose; no further motion until a new command."""
+        ...

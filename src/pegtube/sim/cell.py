@@ -1,0 +1,225 @@
+"""The simulated robot cell: MuJoCo physics behind the :class:`pegtube.control.Robot` protocol.
+
+The imperfections of the paper's setup are parameters of :class:`Imperfections`. The defaults
+are the paper's values (Sec. IV-A, IV-C) and each can be switched off:
+
+* F/T noise: Gaussian with 1 sigma 0.05 N, so the paper's "+-0.15 N" is 3 sigma; 1/16 N
+  resolution; 83.33 Hz sampling, each sample the mean over the 12 physics steps of its period
+  (the DAQ's integration); a real-time 4th-order Butterworth low-pass at 40 Hz (its lag included).
+* Repeatability: the robot is not where it believes. A hidden position error, uniform in a
+  0.1 mm ball at the start plus a slow drift, moves the flange without showing in the
+  forward kinematics.
+* Gripper compliance: lateral springs between flange and peg, unseen by the kinematics.
+* Tube top not flat: a tilt of the tube and a height scatter of the ring pieces.
+* Friction between peg and tube (Coulomb, elliptic cone).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import mujoco
+import numpy as np
+from scipy.signal import butter, sosfilt, sosfilt_zi
+
+from pegtube.control.robot import ToolPose, Wrench
+from pegtube.geometry import Peg, Tube
+from pegtube.sim.scene import SceneConfig, build_mjcf
+from pegtube.sim.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
+
+PHYSICS_DT_S = 0.001
+CONTROL_PERIOD_S = 0.012  # 83.33 Hz: the paper's F/T sampling and a KUKA RSI cycle
+
+
+@dataclass(frozen=True)
+class Imperfections:
+    """Sensor and robot imperfections (paper defaults). ``Imperfections.ideal()`` turns all off.
+
+    Friction is not here. It is a property of the contact and stays as configured.
+    """
+
+    force_noise_n: float = 0.05  # 1 sigma; 3 sigma = the paper's +-0.15 N
+    force_resolution_n: float = 1.0 / 16.0
+    filter_cutoff_hz: float | None = 40.0  # 4th-order Butterworth; None = unfiltered
+    repeatability_mm: float = 0.1
+    drift_mm: float = 0.01  # 1 sigma of the slow part of the positioning error
+    drift_time_s: float = 2.0
+    compliance_n_per_mm: float | None = 50.0  # lateral gripper stiffness; None = rigid
+    tube_tilt_deg: float = 0.05
+    flatness_mm: float = 0.002
+
+    @classmethod
+    def ideal(cls) -> Imperfections:
+        return cls(0.0, 0.0, None, 0.0, 0.0, 2.0, None, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    """Everything that defines a simulated cell apart from the parts and the start pose."""
+
+    friction: float = 0.3
+    imperfections: Imperfections = field(default_factory=Imperfections)
+    segments: int = 128
+    reflected_mass_kg: float = 1.0
+    servo_kp_n_per_mm: float = 200.0
+    rolling: bool = True  # wrist counter-spins so the peg rolls on the edge (False: it scrubs)
+
+    def ideal(self) -> CellConfig:
+        """The same cell with every imperfection off (friction kept)."""
+        return replace(self, imperfections=Imperfections.ideal())
+
+
+class SimCell:
+    """A simulated KUKA-like cell. Implements :class:`pegtube.control.Robot`.
+
+    Args:
+        peg, tube: the parts. The tube's axis is the world z axis, its top face z = 0.
+        start_mm: initial tool position (x, y, z) [mm] in the robot base frame (= world).
+        config: the cell.
+        seed: the only source of randomness (noise, repeatability, flatness).
+    """
+
+    def __init__(self, peg: Peg, tube: Tube, start_mm: tuple[float, float, float],
+                 config: CellConfig | None = None, seed: int = 0) -> None:
+        self.peg, self.tube = peg, tube
+        self.config = cfg = config or CellConfig()
+        imp = cfg.imperfections
+        self.rng = np.random.default_rng(seed)
+        tilt_az = float(self.rng.uniform(0.0, 360.0))
+        scene = SceneConfig(segments=cfg.segments, friction=cfg.friction,
+                            tube_tilt_deg=imp.tube_tilt_deg, tube_tilt_azimuth_deg=tilt_az,
+                            flatness_mm=imp.flatness_mm, flatness_seed=int(self.rng.integers(2**31)),
+                            compliance_n_per_mm=imp.compliance_n_per_mm,
+                            reflected_mass_kg=cfg.reflected_mass_kg,
+                            servo_kp_n_per_mm=cfg.servo_kp_n_per_mm)
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(peg, tube, scene))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = {j: m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                      for j in ("x", "y", "z", "azimuth", "tilt", "spin")}
+        self._site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "ft")
+        self._peg_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "peg")
+        self._gripper = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gripper")
+        fadr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
+        tadr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
+        self._fadr, self._tadr = fadr, tadr
+        self._substeps = round(CONTROL_PERIOD_S / m.opt.timestep)
+        # hidden positioning error: a fixed part in a ball of the repeatability, plus a slow drift
+        v = self.rng.normal(size=3)
+        self._err_fixed = imp.repeatability_mm * self.rng.uniform() ** (1 / 3) * v / np.linalg.norm(v)
+        self._err_drift = np.zeros(3)
+        x, y, z = start_mm
+        self._target = np.array([x, y, z], float)
+        self._az_rad = 0.0
+        self._tilt_rad = 0.0
+        phys = self._target + self._err()
+        self.data.qpos[self._qadr["x"]] = m_from_mm(phys[0])
+        self.data.qpos[self._qadr["y"]] = m_from_mm(phys[1])
+        self.data.qpos[self._qadr["z"]] = m_from_mm(phys[2])
+        self._apply_ctrl()
+        mujoco.mj_forward(m, self.data)
+        # tare the F/T sensor in free air, like a real one, before anything touches
+        for _ in range(200):
+            mujoco.mj_step(m, self.data)
+        self._tare = self._sensor_world()
+        self.data.time = 0.0
+        self._t = 0.0
+        # real-time filter state
+        self._sos = None
+        if imp.filter_cutoff_hz is not None:
+            self._sos = butter(4, imp.filter_cutoff_hz, fs=1.0 / CONTROL_PERIOD_S, output="sos")
+            self._zi = np.stack([sosfilt_zi(self._sos) * 0.0 for _ in range(6)], -1)
+        self._raw = np.zeros(6)
+        self._filt = np.zeros(6)
+        self.max_penetration_mm = 0.0
+
+    # --- truth, for evaluation only (the controller never calls these) -----------------------
+    def true_tcp_mm(self) -> np.ndarray:
+        """Actual position of the peg's bottom-cap centre in the world [mm]."""
+        g = self.data.xpos[self._gripper]
+        return np.array([mm_from_m(v) for v in g])
+
+    def in_contact(self) -> bool:
+        """Whether the peg touches the tube or table now."""
+        return bool(self.data.ncon > 0)
+
+    # --- Robot protocol ----------------------------------------------------------------------
+    @property
+    def period_s(self) -> float:
+        return CONTROL_PERIOD_S
+
+    def time_s(self) -> float:
+        return self._t
+
+    def read_pose(self) -> ToolPose:
+        q = self.data.qpos
+        err = self._err()
+        return ToolPose(mm_from_m(q[self._qadr["x"]]) - err[0], mm_from_m(q[self._qadr["y"]]) - err[1],
+                        mm_from_m(q[self._qadr["z"]]) - err[2], deg_from_rad(q[self._qadr["tilt"]]),
+                        deg_from_rad(q[self._qadr["azimuth"]]) % 360.0)
+
+    def read_wrench(self, filtered: bool = True) -> Wrench:
+        v = self._filt if (filtered and self._sos is not None) else self._raw
+        return Wrench((float(v[0]), float(v[1]), float(v[2])), (float(v[3]), float(v[4]), float(v[5])))
+
+    def command(self, pose: ToolPose) -> None:
+        vals = (pose.x_mm, pose.y_mm, pose.z_mm, pose.tilt_deg, pose.azimuth_deg)
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"non-finite set-point {pose}")
+        self._target = np.array([pose.x_mm, pose.y_mm, pose.z_mm])
+        # unwrap the azimuth to the nearest turn, so the wrist never spins back through 360 deg
+        want = rad_from_deg(pose.azimuth_deg)
+        self._az_rad += (want - self._az_rad + math.pi) % (2 * math.pi) - math.pi
+        self._tilt_rad = rad_from_deg(pose.tilt_deg)
+
+    def cycle(self) -> None:
+        imp = self.config.imperfections
+        acc = np.zeros(6)
+        for _ in range(self._substeps):
+            self._apply_ctrl()
+            mujoco.mj_step(self.model, self.data)
+            acc += self._sensor_world()
+            if self.data.ncon:
+                self.max_penetration_mm = max(self.max_penetration_mm,
+                                              -mm_from_m(float(self.data.contact.dist.min())))
+        self._t += CONTROL_PERIOD_S
+        contact = -(acc / self._substeps - self._tare)  # environment on the tool
+        raw = contact + self.rng.normal(0.0, imp.force_noise_n, 6) * np.r_[1, 1, 1, 0.01, 0.01, 0.01] \
+            if imp.force_noise_n else contact
+        if imp.force_resolution_n:
+            q = np.r_[[imp.force_resolution_n] * 3, [imp.force_resolution_n * 0.01] * 3]
+            raw = np.round(raw / q) * q
+        self._raw = raw
+        if self._sos is not None:
+            out, self._zi = sosfilt(self._sos, raw[None, :], axis=0, zi=self._zi)
+            self._filt = out[0]
+        else:
+            self._filt = raw
+        if imp.drift_mm:
+            a = math.exp(-CONTROL_PERIOD_S / imp.drift_time_s)
+            self._err_drift = a * self._err_drift + math.sqrt(1 - a * a) * self.rng.normal(0, imp.drift_mm, 3)
+
+    def stop(self) -> None:
+        p = self.read_pose()
+        self.command(p)
+
+    # --- internals ---------------------------------------------------------------------------
+    def _err(self) -> np.ndarray:
+        return np.asarray(self._err_fixed + self._err_drift)
+
+    def _apply_ctrl(self) -> None:
+        phys = self._target + self._err()
+        self.data.ctrl[0] = m_from_mm(phys[0])
+        self.data.ctrl[1] = m_from_mm(phys[1])
+        self.data.ctrl[2] = m_from_mm(phys[2])
+        self.data.ctrl[3] = self._az_rad
+        self.data.ctrl[4] = self._tilt_rad
+        # no spin about the tool axis: the rim rolls along the edge instead of scrubbing it
+        self.data.ctrl[5] = -self._az_rad if self.config.rolling else 0.0
+
+    def _sensor_world(self) -> np.ndarray:
+        R = self.data.site_xmat[self._site].reshape(3, 3)
+        f = R @ self.data.sensordata[self._fadr:self._fadr + 3]
+        t = R @ self.data.sensordata[self._tadr:self._tadr + 3]
+        return np.concatenate([f, t])

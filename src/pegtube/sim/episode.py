@@ -1,0 +1,104 @@
+"""One simulated episode: a cell, the controller, the truth, optionally a video."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from pegtube.control import EpisodeResult, InsertionConfig, InsertionController
+from pegtube.geometry import Peg, Tube, hole_direction_deg
+from pegtube.sim.cell import CellConfig, SimCell
+
+
+def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_deg: float = 7.5,
+                seed: int = 0, cell: CellConfig | None = None,
+                insertion: InsertionConfig | None = None, video: str | Path | None = None,
+                log: Callable[[str], None] | None = None,
+                progress: Callable[[float], None] | None = None) -> EpisodeResult:
+    """Simulate one search-and-insert episode with the peg starting above ``offset_mm``.
+
+    Args:
+        offset_mm: where the peg starts, relative to the tube axis (the placement error) [mm].
+        tilt_deg: search tilt.
+        seed: every random draw of the cell (noise, repeatability, tube flatness).
+        cell: the cell; default has the paper's imperfections and friction 0.3.
+        insertion: the procedure; its tilt is overridden by ``tilt_deg``.
+        video: write an MP4 of the episode here (offscreen rendering, MUJOCO_GL=egl).
+        log: receives the controller's log lines.
+        progress: receives the robot time [s] every simulated second.
+    """
+    from dataclasses import replace
+
+    ins = replace(insertion or InsertionConfig(), tilt_deg=tilt_deg)
+    start = (float(offset_mm[0]), float(offset_mm[1]), ins.surface_z_mm + ins.approach_height_mm + 1.0)
+    sim = SimCell(peg, tube, start, cell, seed=seed)
+    robot = sim if video is None and progress is None else _Observed(sim, video, progress)
+    ctrl = InsertionController(robot, peg, tube, ins, log=log)
+    res = ctrl.run()
+    if isinstance(robot, _Observed):
+        robot.close()
+    true = sim.true_tcp_mm()
+    # truth at the start: the realised start position (commanded offset + hidden error)
+    real = np.array(start[:2]) + sim._err_fixed[:2]
+    res.true_offset_mm = [float(real[0]), float(real[1])]
+    res.true_hole_direction_deg = float(hole_direction_deg(real))
+    res.extra.update({
+        "seed": seed, "final_tcp_mm": [float(v) for v in true],
+        "final_radial_error_mm": float(math.hypot(true[0], true[1])),
+        "max_penetration_mm": sim.max_penetration_mm,
+    })
+    if res.success and true[2] > -0.5 * ins.insert_depth_mm:
+        res.success, res.outcome = False, "the peg did not go in (simulation check)"
+    return res
+
+
+class _Observed:
+    """A SimCell wrapper that records video frames and reports progress (same protocol)."""
+
+    def __init__(self, sim: SimCell, video: str | Path | None,
+                 progress: Callable[[float], None] | None, fps: int = 30) -> None:
+        self.sim, self.progress = sim, progress
+        self._next_report = 1.0
+        self._frames: list[np.ndarray] = []
+        self._video = Path(video) if video is not None else None
+        self._renderer = None
+        self._every = max(1, round(1.0 / (fps * sim.period_s)))
+        self._k = 0
+        self._fps = fps
+        if self._video is not None:
+            import mujoco
+
+            self._renderer = mujoco.Renderer(sim.model, height=480, width=640)
+            self._cam = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
+
+    def __getattr__(self, name: str):  # the Robot protocol and everything else: pass through
+        return getattr(self.sim, name)
+
+    @property
+    def period_s(self) -> float:
+        return self.sim.period_s
+
+    def cycle(self) -> None:
+        self.sim.cycle()
+        self._k += 1
+        if self._renderer is not None and self._k % self._every == 0:
+            self._renderer.update_scene(self.sim.data, camera=self._cam)
+            self._frames.append(self._renderer.render().copy())
+        if self.progress is not None and self.sim.time_s() >= self._next_report:
+            self.progress(self.sim.time_s())
+            self._next_report += 1.0
+
+    def close(self) -> None:
+        if self._video is not None and self._frames:
+            import imageio.v2 as imageio
+
+            self._video.parent.mkdir(parents=True, exist_ok=True)
+            with imageio.get_writer(self._video, fps=self._fps, codec="libx264", quality=7,
+                                    macro_block_size=8) as w:
+                for f in self._frames:
+                    w.append_data(f)
+        if self._renderer is not None:
+            self._renderer.close()

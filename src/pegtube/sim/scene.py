@@ -1,0 +1,179 @@
+"""The MJCF scene of the robot cell, built from the Peg and Tube dimensions (SI inside).
+
+* The tube: a static ring of ``segments`` convex wedge prisms with inner faces tangent to R1 and
+  outer faces tangent to R2. A hollow tube is not convex. A ring of convex pieces was the most
+  accurate model measured (shared/notes/mujoco-contact.md); SDFs were ~100x worse.
+* The table: a plane at z = -H.
+* The robot: a flange on stiff position servos. Slides x, y, z in the world, then hinges for
+  azimuth (about z), tilt (about the turned y) and spin (about the peg axis). All pivot at the peg's
+  bottom-cap centre, so the joint values *are* the tool pose. Armature stands in for the reflected
+  mass of an industrial arm.
+* A force/torque sensor on a site between the flange and the gripper body.
+* The gripper: optional lateral compliance (two spring slides) between the flange and the peg.
+* The peg: a cylinder primitive hanging below the gripper, its bottom cap at the pivot.
+
+Solver settings follow the measured notes: 1 ms steps, implicitfast, elliptic cones, Newton with
+tight tolerance, tight CCD, zero margin, stiff solref/solimp, exact diagonal (diagexact).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pegtube.geometry import Peg, Tube
+from pegtube.sim.units import m_from_mm
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Scene parameters. Lengths in [mm], angles in [deg], masses in [kg], like the public API.
+
+    Attributes:
+        segments: convex pieces in the tube ring (128: ~0.5 um max profile error, from the notes).
+        peg_length_mm: peg length (only the bottom matters).
+        friction: sliding friction coefficient between peg and tube (0 = frictionless).
+        tube_tilt_deg: tilt of the tube's top face (the paper: "never perfectly flat").
+        tube_tilt_azimuth_deg: direction in which the tube top face descends.
+        flatness_mm: 1-sigma height scatter of the ring pieces (surface waviness).
+        flatness_seed: seed of that scatter.
+        compliance_n_per_mm: lateral gripper stiffness; None = rigid gripper.
+        reflected_mass_kg: armature on the slides (reflected arm mass).
+        servo_kp_n_per_mm: position servo stiffness of the slides.
+    """
+
+    segments: int = 128
+    peg_length_mm: float = 60.0
+    friction: float = 0.3
+    tube_tilt_deg: float = 0.0
+    tube_tilt_azimuth_deg: float = 0.0
+    flatness_mm: float = 0.0
+    flatness_seed: int = 0
+    compliance_n_per_mm: float | None = None
+    reflected_mass_kg: float = 1.0
+    servo_kp_n_per_mm: float = 200.0
+
+
+_OPTION = """
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" solver="Newton"
+          tolerance="1e-10" ccd_tolerance="1e-9" ccd_iterations="100" iterations="100"
+          ls_iterations="50">
+    <flag multiccd="enable" diagexact="enable"/>
+  </option>
+  <default>
+    <geom solref="0.002 1" solimp="0.99 0.99 0.001 0.5 2" margin="0"/>
+  </default>
+"""
+
+
+def _wedge_vertices(r1: float, r2: float, a0: float, a1: float, z0: float, z1: float) -> str:
+    """Vertices of a prism whose inner/outer faces are tangent to r1/r2 on the sector [a0, a1]."""
+    half = 0.5 * (a1 - a0)
+    ri, ro = r1 / math.cos(half), r2 / math.cos(half)
+    pts = []
+    for z in (z0, z1):
+        for rad in (ri, ro):
+            for a in (a0, a1):
+                pts.append(f"{rad * math.cos(a):.9f} {rad * math.sin(a):.9f} {z:.9f}")
+    return " ".join(pts)
+
+
+def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
+    """The MJCF XML of the cell: tube frame = world frame (axis z, top face z = 0)."""
+    c = cfg or SceneConfig()
+    r = m_from_mm(peg.radius_mm)
+    r1, r2, h = m_from_mm(tube.inner_radius_mm), m_from_mm(tube.outer_radius_mm), m_from_mm(tube.height_mm)
+    length = m_from_mm(c.peg_length_mm)
+    n = c.segments
+    rng = np.random.default_rng(c.flatness_seed)
+    bumps = rng.normal(0.0, m_from_mm(c.flatness_mm), n) if c.flatness_mm > 0 else np.zeros(n)
+    meshes, geoms = [], []
+    for k in range(n):
+        a0, a1 = 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n
+        meshes.append(f'<mesh name="seg{k}" vertex="{_wedge_vertices(r1, r2, a0, a1, -h, bumps[k])}"/>')
+        geoms.append(f'<geom name="tube{k}" type="mesh" mesh="seg{k}" class="tube"/>')
+    tilt = math.radians(c.tube_tilt_deg)
+    az = math.radians(c.tube_tilt_azimuth_deg)
+    # the tube top descends toward the azimuth: rotate about the horizontal axis perpendicular to it
+    axis = f"{-math.sin(az):.9f} {math.cos(az):.9f} 0"
+    kp = c.servo_kp_n_per_mm * 1e3  # N/m
+    m = c.reflected_mass_kg
+    kv = 2.0 * math.sqrt(kp * m)  # critically damped slides
+    rot_inertia = 0.02  # kg m^2 reflected on the wrist hinges
+    kp_rot = 2000.0
+    kv_rot = 2.0 * math.sqrt(kp_rot * rot_inertia)
+    compliance = ""
+    if c.compliance_n_per_mm is not None:
+        k_lat = c.compliance_n_per_mm * 1e3
+        compliance = (
+            f'<joint name="comp_x" type="slide" axis="1 0 0" stiffness="{k_lat}" damping="{0.2 * math.sqrt(k_lat * 0.2):.4f}"/>'
+            f'<joint name="comp_y" type="slide" axis="0 1 0" stiffness="{k_lat}" damping="{0.2 * math.sqrt(k_lat * 0.2):.4f}"/>'
+        )
+    friction = max(c.friction, 0.0)
+    return f"""<mujoco model="pegtube_cell">
+  <compiler angle="radian" autolimits="true"/>
+  {_OPTION}
+  <default>
+    <default class="tube"><geom friction="{friction} 0.0 0.0" rgba="0.72 0.74 0.78 1"/></default>
+  </default>
+  <asset>
+    {''.join(meshes)}
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.22 0.24 0.27" rgb2="0.3 0.32 0.35" width="256" height="256"/>
+    <material name="grid" texture="grid" texrepeat="8 8"/>
+  </asset>
+  <visual><global offwidth="960" offheight="720"/><quality shadowsize="2048"/></visual>
+  <worldbody>
+    <light pos="0.05 -0.08 0.25" dir="-0.2 0.3 -1" diffuse="0.9 0.9 0.9"/>
+    <geom name="table" type="plane" pos="0 0 {-h}" size="0.2 0.2 0.01" material="grid" friction="{friction} 0 0"/>
+    <body name="tube" pos="0 0 0" axisangle="{axis} {tilt:.12f}">
+      {''.join(geoms)}
+    </body>
+    <camera name="side" pos="0.11 -0.13 0.07" xyaxes="0.76 0.65 0 -0.25 0.3 0.92" fovy="35"/>
+    <body name="carriage_x" pos="0 0 0">
+      <joint name="x" type="slide" axis="1 0 0" armature="{m}" damping="0"/>
+      <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+      <body name="carriage_y">
+        <joint name="y" type="slide" axis="0 1 0" armature="{m}"/>
+        <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+        <body name="carriage_z">
+          <joint name="z" type="slide" axis="0 0 1" armature="{m}"/>
+          <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+          <body name="wrist_azimuth">
+            <joint name="azimuth" type="hinge" axis="0 0 1" armature="{rot_inertia}"/>
+            <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+            <body name="wrist_tilt">
+              <joint name="tilt" type="hinge" axis="0 1 0" armature="{rot_inertia}"/>
+              <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+              <body name="flange">
+                <joint name="spin" type="hinge" axis="0 0 1" armature="{rot_inertia}"/>
+                <inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>
+                <body name="gripper">
+                  <site name="ft" pos="0 0 {length}"/>
+                  {compliance}
+                  <inertial pos="0 0 {length / 2}" mass="0.2" diaginertia="1e-4 1e-4 1e-5"/>
+                  <geom name="peg" type="cylinder" size="{r} {length / 2}" pos="0 0 {length / 2}"
+                        friction="{friction} 0 0" rgba="0.85 0.55 0.2 1" mass="0.13"/>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <position name="ax" joint="x" kp="{kp}" kv="{kv}"/>
+    <position name="ay" joint="y" kp="{kp}" kv="{kv}"/>
+    <position name="az" joint="z" kp="{kp}" kv="{kv}"/>
+    <position name="aazimuth" joint="azimuth" kp="{kp_rot}" kv="{kv_rot}"/>
+    <position name="atilt" joint="tilt" kp="{kp_rot}" kv="{kv_rot}"/>
+    <position name="aspin" joint="spin" kp="{kp_rot}" kv="{kv_rot}"/>
+  </actuator>
+  <sensor>
+    <force name="ft_force" site="ft"/>
+    <torque name="ft_torque" site="ft"/>
+  </sensor>
+</mujoco>
+"""
