@@ -212,6 +212,84 @@ def _cmd_locate(args: argparse.Namespace) -> int:
     return 0 if est else 1
 
 
+def _progress_printer(label: str) -> Callable[[float], None]:
+    """A one-line progress indicator on stderr (only on a terminal)."""
+    if not sys.stderr.isatty():
+        return lambda t: None
+
+    def show(t: float) -> None:
+        sys.stderr.write(f"\r{label}: robot time {t:5.1f} s")
+        sys.stderr.flush()
+
+    return show
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from pegtube.sim import CellConfig
+    from pegtube.sim.episode import run_episode
+
+    peg, tube = _parts(args)
+    from pegtube.geometry.parts import check_fit, check_tilt
+
+    check_fit(peg, tube)
+    check_tilt(args.tilt)
+    if not 0.0 < args.tilt:
+        raise PegtubeError(f"tilt_deg={args.tilt:g}: the search needs a tilt; allowed: 0 < tilt < 45")
+    cell = CellConfig(friction=args.friction)
+    if args.ideal:
+        cell = cell.ideal()
+    if args.video:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    progress = _progress_printer("simulating")
+    res = run_episode(peg, tube, tuple(args.offset), tilt_deg=args.tilt, seed=args.seed, cell=cell,
+                      video=args.video, progress=progress)
+    if sys.stderr.isatty():
+        sys.stderr.write("\r" + " " * 40 + "\r")
+    if args.save:
+        res.save(args.save)
+    if args.plot:
+        _plot_episode(res, peg, tube, args.tilt, args.plot)
+    if args.json:
+        d = res.to_dict(with_trace=False)
+        print(json.dumps(d))
+    else:
+        print(episode_summary(res))
+    return 0 if res.success else 1
+
+
+def _plot_episode(res: Any, peg: Any, tube: Any, tilt: float, path: str) -> None:
+    from pegtube.geometry import depth_profile
+    from pegtube.report.plots import episode_figure, save
+
+    exact = paper = None
+    if res.true_offset_mm is not None:
+        exact = depth_profile(peg, tube, tilt, res.true_offset_mm, step_deg=0.25)
+        paper = depth_profile(peg, tube, tilt, res.true_offset_mm, step_deg=0.25, model="paper")
+    title = (f"r={peg.radius_mm:g} R1={tube.inner_radius_mm:g} R2={tube.outer_radius_mm:g} mm, "
+             f"tilt {tilt:g}°: {res.outcome} in {res.robot_time_s:.1f} s robot time")
+    save(episode_figure(res, exact, paper, (tube.inner_radius_mm, tube.outer_radius_mm), title), path)
+
+
+def episode_summary(res: Any) -> str:
+    """A one-screen summary of an episode."""
+    lines = [f"outcome            {res.outcome} ({'success' if res.success else 'FAILED'})"]
+    if res.hole_direction_deg is not None:
+        true = res.true_hole_direction_deg
+        lines.append(f"hole direction     {res.hole_direction_deg:7.2f} deg estimated"
+                     + (f", {true:7.2f} deg true" if true is not None else ""))
+    if res.estimated_offset_mm is not None:
+        eo = res.estimated_offset_mm
+        lines.append(f"estimated offset   ({eo[0]:.3f}, {eo[1]:.3f}) mm"
+                     + (f", true ({res.true_offset_mm[0]:.3f}, {res.true_offset_mm[1]:.3f}) mm"
+                        if res.true_offset_mm is not None else ""))
+    lines.append(f"searches           {res.searches}"
+                 + ("  (entered without touching)" if res.entered_without_touching else ""))
+    lines.append(f"robot time         {res.robot_time_s:.2f} s   path {res.path_length_mm:.1f} mm   "
+                 f"peak force {res.peak_force_n:.1f} N")
+    lines.append("phases             " + ", ".join(f"{k} {v:.2f}s" for k, v in res.phase_times_s().items()))
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``pegtube`` parser with all subcommands."""
     parser = _Parser(prog="pegtube", description=__doc__)
@@ -245,6 +323,21 @@ def build_parser() -> argparse.ArgumentParser:
     lp.add_argument("--json", action="store_true", help="print the estimate as JSON")
     lp.add_argument("--plot", metavar="FILE.png", help="measured profile, fitted model, choice")
     lp.set_defaults(func=_cmd_locate)
+
+    sp = sub.add_parser("simulate", help="one simulated search-and-insert episode (MuJoCo)")
+    _add_parts(sp)
+    sp.add_argument("--offset", type=_finite, nargs=2, required=True, metavar=("CX", "CY"),
+                    help="start offset of the peg from the tube axis [mm]")
+    sp.add_argument("--seed", type=int, default=0, help="seed of every random draw in the cell")
+    sp.add_argument("--ideal", action="store_true",
+                    help="switch off noise, filter, quantisation, repeatability, compliance, tube "
+                         "tilt and flatness (friction stays)")
+    sp.add_argument("--friction", type=_finite, default=0.3, help="peg-tube friction coefficient")
+    sp.add_argument("--json", action="store_true", help="print the result record as JSON")
+    sp.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
+    sp.add_argument("--video", metavar="FILE.mp4", help="render the episode offscreen")
+    sp.add_argument("--save", metavar="FILE.json", help="save the full result record")
+    sp.set_defaults(func=_cmd_simulate)
 
     for register in _EXTRA_COMMANDS:
         register(sub)

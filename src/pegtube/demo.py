@@ -1,6 +1,13 @@
-"""``make demo``: the paper's Fig. 5 case, computed and drawn.
+"""``make demo``: the paper's Fig. 5 case, computed, then simulated as one insertion.
 
-Run: python -m pegtube.demo --out demo-output
+Writes into the output folder (default ``demo-output/``):
+
+* ``fig5_profile.png``: exact vs paper depth profile of the Fig. 5 case;
+* ``episode.png``: the simulated episode (profile vs exact, force, phases, path);
+* ``episode.mp4``: a video of the episode (offscreen MuJoCo rendering);
+* ``episode.json``: the full result record.
+
+Run: python -m pegtube.demo --out demo-output [--no-video]
 """
 
 from __future__ import annotations
@@ -40,13 +47,54 @@ def geometry_demo(out: Path) -> Path:
     return path
 
 
+def simulation_demo(out: Path, video: bool = True, seed: int = 0) -> bool:
+    """One simulated search-and-insert of the Fig. 5 case with the paper's imperfections."""
+    import os
+    import sys
+    import time
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from pegtube.cli import _plot_episode, episode_summary
+    from pegtube.sim import run_episode
+
+    print("\nsimulating the paper's experiment in MuJoCo (imperfections on, friction 0.3) ...")
+    t0 = time.perf_counter()
+
+    tty = sys.stdout.isatty()
+
+    def progress(t: float) -> None:
+        msg = f"  robot time {t:5.1f} s, wall {time.perf_counter() - t0:5.1f} s"
+        if tty:
+            sys.stdout.write("\r" + msg)
+            sys.stdout.flush()
+        elif round(t) % 3 == 0:
+            print(msg, flush=True)
+
+    res = run_episode(PAPER_PEG, PAPER_TUBE, PAPER_OFFSET_MM, tilt_deg=PAPER_TILT_DEG, seed=seed,
+                      video=out / "episode.mp4" if video else None, progress=progress)
+    wall = time.perf_counter() - t0
+    if tty:
+        sys.stdout.write("\r" + " " * 50 + "\r")
+    res.save(out / "episode.json")
+    _plot_episode(res, PAPER_PEG, PAPER_TUBE, PAPER_TILT_DEG, str(out / "episode.png"))
+    print(episode_summary(res))
+    print(f"wall time          {wall:.1f} s (real-time factor {res.robot_time_s / wall:.1f}"
+          f"{' incl. video rendering' if video else ''})")
+    written = ["episode.png", "episode.json"] + (["episode.mp4"] if video else [])
+    print(f"written            {', '.join(str(out / w) for w in written)}")
+    return res.success
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m pegtube.demo", description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("demo-output"))
+    parser.add_argument("--no-video", action="store_true", help="skip rendering the video")
+    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     geometry_demo(args.out)
-    return 0
+    ok = simulation_demo(args.out, video=not args.no_video, seed=args.seed)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

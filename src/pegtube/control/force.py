@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass
 class Admittance:
-    """dz/dt = clip((Fz - F_desired) / B, +-v_max): keeps the contact force while the robot moves.
+    """PI admittance: v = e + (1/T_i) integral(e), with e = (Fz - F_desired) / B.
+
+    The height follows dz/dt = clip(v, +-v_max). The proportional part alone is the classic
+    admittance and holds a force error of B x (surface velocity) on a slope. The integral part
+    removes that error on the ramps of a depth profile, so the force stays nearer F_desired and
+    the measured depth is less skewed by the robot's own compliance.
 
     Attributes:
         force_n: desired contact force F_desired [N] (pushing up on the peg).
@@ -15,15 +20,27 @@ class Admittance:
             k dt / B < 2 (k the servo-plus-contact stiffness, dt the period). At 200 N/mm and 12 ms
             that means B > 1.2. With B = 0.5 the simulated peg bounced at half the control rate.
             The default of 2.0 gives a loop gain of 1.2.
+        integral_time_s: T_i [s]; None for a pure proportional admittance.
         max_speed_mm_s: speed limit of the correction [mm/s].
     """
 
     force_n: float = 5.0
     damping_n_s_per_mm: float = 2.0
+    integral_time_s: float | None = 0.1
     max_speed_mm_s: float = 5.0
+    _integral: float = field(default=0.0, repr=False)
+
+    def reset(self) -> None:
+        """Forget the integral (at the start of a new contact phase)."""
+        self._integral = 0.0
 
     def dz_mm(self, fz_n: float, dt_s: float) -> float:
         """Height change for one period given the measured vertical force."""
-        v = (fz_n - self.force_n) / self.damping_n_s_per_mm
+        e = (fz_n - self.force_n) / self.damping_n_s_per_mm
+        if self.integral_time_s is not None:
+            self._integral += e * dt_s / self.integral_time_s
+            # anti-windup: the integral alone may not exceed the speed limit
+            self._integral = max(-self.max_speed_mm_s, min(self.max_speed_mm_s, self._integral))
+        v = e + self._integral
         v = max(-self.max_speed_mm_s, min(self.max_speed_mm_s, v))
         return v * dt_s

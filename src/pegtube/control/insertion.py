@@ -56,6 +56,10 @@ class InsertionConfig:
         timeout_factor: a phase times out after this x its nominal duration + 2 s.
         method: localization method for :func:`pegtube.locate`.
         use_offset: move straight to the fitted hole position when the method gives one.
+        admittance_damping_n_s_per_mm, admittance_integral_time_s: the force loop (see Admittance).
+        tool_stiffness_n_per_mm: vertical stiffness between the encoders and the peg tip (arm,
+            sensor, gripper), when calibrated. The recorded depth is then z + Fz / k, the height
+            where the peg actually touches. None records the kinematic z as the paper does.
     """
 
     tilt_deg: float = 7.5
@@ -80,6 +84,8 @@ class InsertionConfig:
     method: str = "auto"
     use_offset: bool = True
     admittance_damping_n_s_per_mm: float = 2.0
+    admittance_integral_time_s: float | None = 0.1
+    tool_stiffness_n_per_mm: float | None = None
 
 
 @dataclass
@@ -154,6 +160,9 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
+_DROP_CYCLES = 3  # consecutive low-force cycles that count as the force drop (36 ms at 83 Hz)
+
+
 class Abort(Exception):
     """An episode must stop: the reason is the outcome."""
 
@@ -179,7 +188,8 @@ class InsertionController:
         self.cfg = config or InsertionConfig()
         self._log_cb = log
         self.known_hole_xy_mm: tuple[float, float] | None = None
-        self.adm = Admittance(self.cfg.contact_force_n, self.cfg.admittance_damping_n_s_per_mm)
+        self.adm = Admittance(self.cfg.contact_force_n, self.cfg.admittance_damping_n_s_per_mm,
+                              self.cfg.admittance_integral_time_s)
 
     # --- the episode -------------------------------------------------------------------------
     def run(self) -> EpisodeResult:
@@ -294,6 +304,7 @@ class InsertionController:
 
     def _hold_force(self, duration_s: float) -> None:
         """Admittance on z at the current pose."""
+        self.adm.reset()
         p = self.robot.read_pose()
         z = p.z_mm
         n = max(1, round(duration_s / self.robot.period_s))
@@ -317,11 +328,13 @@ class InsertionController:
             z += self.adm.dz_mm(fz, self.robot.period_s)
             self._step(p.moved(z_mm=z, azimuth_deg=a0 + 360.0 * (k + 1) / n))
             m = self._last
+            fz_now = self._filtered_fz()
+            sag = fz_now / cfg.tool_stiffness_n_per_mm if cfg.tool_stiffness_n_per_mm else 0.0
             prof["alpha_deg"].append(m.azimuth_deg)
-            prof["depth_mm"].append(m.z_mm - cfg.surface_z_mm)
+            prof["depth_mm"].append(m.z_mm - cfg.surface_z_mm + sag)
             raw = self.robot.read_wrench(filtered=False).fz_n
             prof["fz_raw_n"].append(raw)
-            prof["fz_filtered_n"].append(self._filtered_fz())
+            prof["fz_filtered_n"].append(fz_now)
             prof["time_s"].append(self.robot.time_s())
             self._check_time(t_end)
         self.res.profile = prof
@@ -345,10 +358,17 @@ class InsertionController:
         p = self.robot.read_pose()
         z = p.z_mm
         n = max(1, round(cfg.straighten_time_s / self.robot.period_s))
+        r = self.peg.radius_mm
         for k in range(n):
+            tilt_prev = cfg.tilt_deg * (1 - k / n)
+            tilt = cfg.tilt_deg * (1 - (k + 1) / n)
             if force_control:
+                # feed-forward: resting on its rim, the cap centre sits r sin(tilt) above the contact
+                z += r * (math.sin(math.radians(tilt)) - math.sin(math.radians(tilt_prev)))
                 z += self.adm.dz_mm(self._filtered_fz(), self.robot.period_s)
-            self._step(p.moved(z_mm=z, tilt_deg=cfg.tilt_deg * (1 - (k + 1) / n)))
+            self._step(p.moved(z_mm=z, tilt_deg=tilt))
+        if force_control:
+            self._hold_force(0.25)
 
     def _advance(self, est: HoleEstimate) -> bool:
         """Move toward the hole under force control until the force drops; False if past r."""
@@ -371,6 +391,7 @@ class InsertionController:
         t_end = self.robot.time_s() + cfg.timeout_factor * (
             fast_mm / cfg.move_speed_mm_s + limit / cfg.advance_speed_mm_s) + 2.0
         x, y = p.x_mm, p.y_mm
+        below = 0
         while travelled < limit:
             v = cfg.move_speed_mm_s if travelled < fast_mm else cfg.advance_speed_mm_s
             step = v * self.robot.period_s
@@ -380,8 +401,9 @@ class InsertionController:
             fz = self._filtered_fz()
             z += self.adm.dz_mm(fz, self.robot.period_s)
             self._step(ToolPose(x, y, z))
-            if (self._filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n
-                    or self._last.z_mm < z_face - cfg.drop_depth_mm):
+            low = self._filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n
+            below = below + 1 if low else 0  # debounce: a few cycles in a row, not one noisy sample
+            if below >= _DROP_CYCLES or self._last.z_mm < z_face - cfg.drop_depth_mm:
                 self._log(f"force dropped after {travelled:.3f} mm: the peg is over the hole")
                 self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
                 return True
@@ -414,7 +436,7 @@ class InsertionController:
             for k in range(n):
                 self.robot.command(p.moved(z_mm=p.z_mm + (top - p.z_mm) * (k + 1) / n))
                 self.robot.cycle()
-        except Exception as exc:  # noqa: BLE001 - retracting must not mask the abort reason
+        except Exception as exc:
             self._log(f"retract failed: {exc}")
         self._end_phase()
 
@@ -429,8 +451,10 @@ class InsertionController:
         t_end = self.robot.time_s() + self.cfg.timeout_factor * dur + 2.0
         for k in range(n):
             s = (k + 1) / n
-            self._step(ToolPose(p.x_mm + (target.x_mm - p.x_mm) * s, p.y_mm + (target.y_mm - p.y_mm) * s,
-                                p.z_mm + (target.z_mm - p.z_mm) * s, p.tilt_deg + (target.tilt_deg - p.tilt_deg) * s,
+            self._step(ToolPose(p.x_mm + (target.x_mm - p.x_mm) * s,
+                                p.y_mm + (target.y_mm - p.y_mm) * s,
+                                p.z_mm + (target.z_mm - p.z_mm) * s,
+                                p.tilt_deg + (target.tilt_deg - p.tilt_deg) * s,
                                 target.azimuth_deg))
             self._check_time(t_end)
 

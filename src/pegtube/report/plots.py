@@ -116,3 +116,87 @@ def locate_figure(alpha_deg: np.ndarray, depth_mm: np.ndarray, estimate: object,
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+_PHASE_COLORS = {"approach": "#dddddd", "descend": "#c6dbef", "settle": "#9ecae1", "rotate": "#fdd0a2",
+                 "locate": "#fdae6b", "straighten": "#d9f0a3", "advance": "#a1d99b", "insert": "#bcbddc",
+                 "retract": "#fcbba1", "known-hole": "#c7e9c0"}
+
+
+def episode_figure(result: object, exact: DepthProfile | None = None,
+                   paper: DepthProfile | None = None, tube_radii_mm: tuple[float, float] | None = None,
+                   title: str = "") -> Figure:
+    """Profile (measured vs exact), force and height over time with phases, and the path from above.
+
+    Args:
+        result: an :class:`pegtube.control.EpisodeResult`.
+        exact, paper: model profiles at the true offset, for comparison with the measured one.
+        tube_radii_mm: (R1, R2) to draw the tube in the top view.
+    """
+    res: object = result
+    prof = getattr(res, "profile", {}) or {}
+    trace = getattr(res, "trace", {}) or {}
+    fig = plt.figure(figsize=(13, 8.5))
+    gs = fig.add_gridspec(2, 3, height_ratios=[1, 1.05])
+    ax_p = fig.add_subplot(gs[0, :2])
+    ax_xy = fig.add_subplot(gs[0, 2])
+    ax_t = fig.add_subplot(gs[1, :])
+    if prof.get("alpha_deg"):
+        a = np.mod(np.asarray(prof["alpha_deg"]), 360.0)
+        ax_p.plot(a, prof["depth_mm"], ".", ms=2.5, color="0.35", label="simulated robot (FK z)")
+    if exact is not None:
+        ax_p.plot(exact.alpha_deg, exact.depth_mm, "-", color="tab:blue", lw=1.4,
+                  label="exact model, true offset")
+    if paper is not None:
+        ax_p.plot(paper.alpha_deg, paper.depth_mm, "--", color="tab:green", lw=1.1,
+                  label="paper model (Alg. III.1)")
+    hd = getattr(res, "hole_direction_deg", None)
+    td = getattr(res, "true_hole_direction_deg", None)
+    if hd is not None:
+        ax_p.axvline(hd, color="crimson", lw=1.3, label=f"estimated hole {hd:.1f}°")
+    if td is not None:
+        ax_p.axvline(td, color="k", ls=":", lw=1.2, label=f"true hole {td:.1f}°")
+    ax_p.set_xlim(0, 360)
+    ax_p.set_xticks(np.arange(0, 361, 45))
+    ax_p.set_xlabel("rotation angle α [deg]")
+    ax_p.set_ylabel("cap-centre depth [mm]")
+    ax_p.grid(alpha=0.3)
+    ax_p.legend(fontsize=8, loc="best")
+    ax_p.set_title("depth profile during the tilted rotation", fontsize=10)
+    # top view
+    if tube_radii_mm is not None:
+        t = np.linspace(0, 2 * np.pi, 361)
+        for rad in tube_radii_mm:
+            ax_xy.plot(rad * np.cos(t), rad * np.sin(t), "-", color="0.5", lw=1)
+    if trace.get("x_mm"):
+        ax_xy.plot(trace["x_mm"], trace["y_mm"], "-", color="tab:orange", lw=1.2, label="cap centre")
+        ax_xy.plot(trace["x_mm"][0], trace["y_mm"][0], "o", color="tab:orange", ms=5)
+        ax_xy.plot(trace["x_mm"][-1], trace["y_mm"][-1], "s", color="tab:red", ms=5)
+    ax_xy.plot([0], [0], "+", color="k", ms=10)
+    ax_xy.set_aspect("equal")
+    ax_xy.set_xlabel("x [mm]")
+    ax_xy.set_ylabel("y [mm]")
+    ax_xy.set_title("path seen from above", fontsize=10)
+    ax_xy.grid(alpha=0.3)
+    # time series
+    if trace.get("time_s"):
+        tt = np.asarray(trace["time_s"])
+        ax_t.plot(tt, trace["fz_raw_n"], "-", color="0.65", lw=0.6, label="Fz raw")
+        ax_t.plot(tt, trace["fz_filtered_n"], "-", color="tab:red", lw=1.1, label="Fz filtered (40 Hz)")
+        ax_t.set_ylabel("vertical force [N]")
+        ax_t.set_xlabel("robot time [s]")
+        ax_z = ax_t.twinx()
+        ax_z.plot(tt, trace["z_mm"], "-", color="tab:blue", lw=1.2, label="z (FK)")
+        ax_z.set_ylabel("tool z [mm]", color="tab:blue")
+        for ph in getattr(res, "phases", []):
+            end = ph.end_s if np.isfinite(ph.end_s) else tt[-1]
+            ax_t.axvspan(ph.start_s, end, color=_PHASE_COLORS.get(ph.name, "#eeeeee"), alpha=0.5, lw=0)
+            ax_t.text(0.5 * (ph.start_s + end), 1.0, ph.name, transform=ax_t.get_xaxis_transform(),
+                      ha="center", va="bottom", fontsize=7, rotation=0)
+        ax_t.legend(loc="upper left", fontsize=8)
+        ax_z.legend(loc="upper right", fontsize=8)
+        ax_t.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return fig

@@ -3,9 +3,11 @@
 The imperfections of the paper's setup are parameters of :class:`Imperfections`. The defaults
 are the paper's values (Sec. IV-A, IV-C) and each can be switched off:
 
-* F/T noise: Gaussian with 1 sigma 0.05 N, so the paper's "+-0.15 N" is 3 sigma; 1/16 N
-  resolution; 83.33 Hz sampling, each sample the mean over the 12 physics steps of its period
-  (the DAQ's integration); a real-time 4th-order Butterworth low-pass at 40 Hz (its lag included).
+* F/T noise: Gaussian with 1 sigma 0.05 N, so the paper's "+-0.15 N" is 3 sigma, and 1/16 N
+  resolution. The DAQ samples at the physics rate (1 kHz) and runs the real-time 4th-order
+  Butterworth low-pass at 40 Hz (group delay ~10 ms, the lag the paper saw). The controller reads
+  the latest raw and filtered samples at 83.33 Hz. A 40 Hz Butterworth run *at* 83.33 Hz would
+  sit at 0.96 of Nyquist: it would barely filter and would show no lag.
 * Repeatability: the robot is not where it believes. A hidden position error, uniform in a
   0.1 mm ball at the start plus a slow drift, moves the flange without showing in the
   forward kinematics.
@@ -17,11 +19,13 @@ are the paper's values (Sec. IV-A, IV-C) and each can be switched off:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
-from scipy.signal import butter, sosfilt, sosfilt_zi
+from numba import njit
+from scipy.signal import butter
 
 from pegtube.control.robot import ToolPose, Wrench
 from pegtube.geometry import Peg, Tube
@@ -30,6 +34,29 @@ from pegtube.sim.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 
 PHYSICS_DT_S = 0.001
 CONTROL_PERIOD_S = 0.012  # 83.33 Hz: the paper's F/T sampling and a KUKA RSI cycle
+_NOISE_SCALE = np.array([1.0, 1.0, 1.0, 0.01, 0.01, 0.01])  # torques in N m: 1 cm lever
+
+
+@njit(cache=True)
+def _sosfilt_block(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """Cascaded biquads (transposed direct form II) over a block of samples, state kept in ``zi``.
+
+    x: (n, channels); zi: (sections, 2, channels), updated in place. Returns the last output row.
+    Same arithmetic as scipy.signal.sosfilt, without its per-call overhead at 83 Hz.
+    """
+    n, ch = x.shape
+    out = np.empty(ch)
+    for c in range(ch):
+        for i in range(n):
+            v = x[i, c]
+            for s in range(sos.shape[0]):
+                b0, b1, b2, _a0, a1, a2 = sos[s]
+                y = b0 * v + zi[s, 0, c]
+                zi[s, 0, c] = b1 * v - a1 * y + zi[s, 1, c]
+                zi[s, 1, c] = b2 * v - a2 * y
+                v = y
+            out[c] = v
+    return out
 
 
 @dataclass(frozen=True)
@@ -128,11 +155,12 @@ class SimCell:
         # real-time filter state
         self._sos = None
         if imp.filter_cutoff_hz is not None:
-            self._sos = butter(4, imp.filter_cutoff_hz, fs=1.0 / CONTROL_PERIOD_S, output="sos")
-            self._zi = np.stack([sosfilt_zi(self._sos) * 0.0 for _ in range(6)], -1)
+            self._sos = butter(4, imp.filter_cutoff_hz, fs=1.0 / m.opt.timestep, output="sos")
+            self._zi = np.zeros((self._sos.shape[0], 2, 6))
         self._raw = np.zeros(6)
         self._filt = np.zeros(6)
         self.max_penetration_mm = 0.0
+        self.physics_wall_s = 0.0  # wall time spent inside mj_step (for the benchmark)
 
     # --- truth, for evaluation only (the controller never calls these) -----------------------
     def true_tcp_mm(self) -> np.ndarray:
@@ -175,27 +203,38 @@ class SimCell:
 
     def cycle(self) -> None:
         imp = self.config.imperfections
-        acc = np.zeros(6)
-        for _ in range(self._substeps):
-            self._apply_ctrl()
-            mujoco.mj_step(self.model, self.data)
-            acc += self._sensor_world()
-            if self.data.ncon:
-                self.max_penetration_mm = max(self.max_penetration_mm,
-                                              -mm_from_m(float(self.data.contact.dist.min())))
+        n = self._substeps
+        d = self.data
+        sens = np.empty((n, 6))
+        rot = np.empty((n, 9))
+        fa, ta = self._fadr, self._tadr
+        self._apply_ctrl()  # the set-point holds for the period, like an RSI cycle
+        for i in range(n):
+            t0 = time.perf_counter()
+            mujoco.mj_step(self.model, d)
+            self.physics_wall_s += time.perf_counter() - t0
+            sens[i, :3] = d.sensordata[fa:fa + 3]
+            sens[i, 3:] = d.sensordata[ta:ta + 3]
+            rot[i] = d.site_xmat[self._site]
+        if d.ncon:
+            self.max_penetration_mm = max(self.max_penetration_mm, -mm_from_m(float(d.contact.dist.min())))
         self._t += CONTROL_PERIOD_S
-        contact = -(acc / self._substeps - self._tare)  # environment on the tool
-        raw = contact + self.rng.normal(0.0, imp.force_noise_n, 6) * np.r_[1, 1, 1, 0.01, 0.01, 0.01] \
-            if imp.force_noise_n else contact
+        R = rot.reshape(n, 3, 3)
+        block = np.concatenate([np.einsum("nij,nj->ni", R, sens[:, :3]),
+                                np.einsum("nij,nj->ni", R, sens[:, 3:])], axis=1)
+        # the DAQ samples every physics step (1 kHz): noise, resolution, real-time low-pass;
+        # the controller reads the latest raw and filtered samples once per period (83.33 Hz)
+        raw = self._tare - block  # the environment's force on the tool
+        if imp.force_noise_n:
+            raw = raw + self.rng.normal(0.0, imp.force_noise_n, raw.shape) * _NOISE_SCALE
         if imp.force_resolution_n:
-            q = np.r_[[imp.force_resolution_n] * 3, [imp.force_resolution_n * 0.01] * 3]
+            q = imp.force_resolution_n * _NOISE_SCALE
             raw = np.round(raw / q) * q
-        self._raw = raw
+        self._raw = raw[-1]
         if self._sos is not None:
-            out, self._zi = sosfilt(self._sos, raw[None, :], axis=0, zi=self._zi)
-            self._filt = out[0]
+            self._filt = _sosfilt_block(self._sos, raw, self._zi)
         else:
-            self._filt = raw
+            self._filt = raw[-1]
         if imp.drift_mm:
             a = math.exp(-CONTROL_PERIOD_S / imp.drift_time_s)
             self._err_drift = a * self._err_drift + math.sqrt(1 - a * a) * self.rng.normal(0, imp.drift_mm, 3)

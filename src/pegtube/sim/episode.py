@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +50,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         "seed": seed, "final_tcp_mm": [float(v) for v in true],
         "final_radial_error_mm": float(math.hypot(true[0], true[1])),
         "max_penetration_mm": sim.max_penetration_mm,
+        "physics_wall_s": sim.physics_wall_s,
     })
     if res.success and true[2] > -0.5 * ins.insert_depth_mm:
         res.success, res.outcome = False, "the peg did not go in (simulation check)"
@@ -59,7 +61,7 @@ class _Observed:
     """A SimCell wrapper that records video frames and reports progress (same protocol)."""
 
     def __init__(self, sim: SimCell, video: str | Path | None,
-                 progress: Callable[[float], None] | None, fps: int = 30) -> None:
+                 progress: Callable[[float], None] | None, fps: int = 20) -> None:
         self.sim, self.progress = sim, progress
         self._next_report = 1.0
         self._frames: list[np.ndarray] = []
@@ -71,10 +73,10 @@ class _Observed:
         if self._video is not None:
             import mujoco
 
-            self._renderer = mujoco.Renderer(sim.model, height=480, width=640)
+            self._renderer = mujoco.Renderer(sim.model, height=420, width=560)
             self._cam = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
 
-    def __getattr__(self, name: str):  # the Robot protocol and everything else: pass through
+    def __getattr__(self, name: str) -> Any:  # the Robot protocol and the rest: pass through
         return getattr(self.sim, name)
 
     @property
@@ -96,9 +98,7 @@ class _Observed:
             import imageio.v2 as imageio
 
             self._video.parent.mkdir(parents=True, exist_ok=True)
-            with imageio.get_writer(self._video, fps=self._fps, codec="libx264", quality=7,
-                                    macro_block_size=8) as w:
-                for f in self._frames:
-                    w.append_data(f)
+            imageio.mimwrite(self._video, list[Any](self._frames), fps=self._fps, codec="libx264", quality=7,
+                             macro_block_size=8)
         if self._renderer is not None:
             self._renderer.close()

@@ -1,0 +1,149 @@
+"""The MuJoCo cell: fidelity against the exact geometry, the sensor pipeline, and real episodes."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+from pegtube.control import ToolPose
+from pegtube.sim import CellConfig, Imperfections, SimCell, run_episode
+
+PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
+FIG5 = (-7.53, -7.2)
+
+
+def _profile_error(res, offset):
+    a = np.asarray(res.profile["alpha_deg"])
+    d = np.asarray(res.profile["depth_mm"])
+    exact = pt.depth_at(PEG, TUBE, 7.5, offset, a)[0]
+    return d - exact
+
+
+def test_ideal_cell_profile_matches_exact_geometry_with_friction():
+    """Every imperfection off but friction 0.3: <= 5 um RMS (the issue's bar)."""
+    res = run_episode(PEG, TUBE, FIG5, seed=0, cell=CellConfig(friction=0.3).ideal())
+    assert res.success
+    err = _profile_error(res, FIG5)
+    assert np.sqrt(np.mean(err**2)) < 0.005
+    assert np.max(np.abs(err)) < 0.01
+    # the rolling wrist keeps contact all the way round: the force never drops out
+    rot = next(p for p in res.phases if p.name == "rotate")
+    t = np.asarray(res.trace["time_s"])
+    fz = np.asarray(res.trace["fz_filtered_n"])[(t > rot.start_s + 0.1) & (t <= rot.end_s)]
+    assert fz.min() > 2.0 and abs(fz.mean() - 5.0) < 0.3
+
+
+def test_paper_imperfections_shift_and_roughen_the_profile_but_keep_its_shape():
+    res = run_episode(PEG, TUBE, FIG5, seed=4)
+    err = _profile_error(res, res.true_offset_mm)
+    bias = np.median(err)
+    assert 0.0 < abs(bias) < 0.15  # hidden repeatability error + gripper compliance
+    assert np.sqrt(np.mean((err - bias) ** 2)) < 0.04
+
+
+def test_force_sensor_pipeline_noise_resolution_and_filter_lag():
+    cell = SimCell(PEG, TUBE, (20.0, 0.0, 5.0), CellConfig(), seed=1)
+    raw, filt = [], []
+    for _ in range(400):
+        cell.command(ToolPose(20.0, 0.0, 5.0))
+        cell.cycle()
+        raw.append(cell.read_wrench(False).fz_n)
+        filt.append(cell.read_wrench(True).fz_n)
+    raw, filt = np.array(raw), np.array(filt)
+    assert 0.035 < raw.std() < 0.07  # 1 sigma 0.05 N: the paper's +-0.15 N is 3 sigma
+    np.testing.assert_allclose(raw * 16, np.round(raw * 16), atol=1e-9)  # 1/16 N resolution
+    ideal = SimCell(PEG, TUBE, (20.0, 0.0, 5.0), CellConfig().ideal(), seed=1)
+    ideal.cycle()
+    assert ideal.read_wrench(False).fz_n == pytest.approx(0.0, abs=1e-6)
+
+
+def test_filter_lags_a_force_step():
+    """Pressing down onto the face: the filtered force rises after the raw one (the filter's lag)."""
+    cell = SimCell(PEG, TUBE, (11.175, 0.0, 0.2), CellConfig(imperfections=Imperfections(
+        force_noise_n=0.0, force_resolution_n=0.0, repeatability_mm=0.0, drift_mm=0.0,
+        compliance_n_per_mm=None, tube_tilt_deg=0.0, flatness_mm=0.0)), seed=0)
+    raw, filt = [], []
+    for k in range(60):
+        cell.command(ToolPose(11.175, 0.0, 0.2 - 0.01 * k))
+        cell.cycle()
+        raw.append(cell.read_wrench(False).fz_n)
+        filt.append(cell.read_wrench(True).fz_n)
+    raw, filt = np.array(raw), np.array(filt)
+    ramp = (raw > 2.0) & (raw < raw.max() - 2.0)  # pressing at constant speed: force rises linearly
+    slope = np.median(np.diff(raw)[ramp[1:]])
+    delay = np.mean((raw - filt)[ramp]) / slope  # in samples
+    # 4th-order Butterworth, 40 Hz, run at 1 kHz: 10.3 ms group delay (0.86 control periods) for
+    # a smooth ramp; the set-point here is a 12 ms staircase, whose period-end samples lead less
+    assert slope > 0.5 and 0.25 < delay < 1.2
+
+
+@pytest.mark.parametrize("clearance,distance,seed", [(0.10, 4.5, 1), (0.10, 9.0, 2), (0.28, 6.0, 3),
+                                                     (0.28, 9.0, 4)])
+def test_paper_18mm_pegs_insert_at_offsets_up_to_the_radius(clearance, distance, seed):
+    rng = np.random.default_rng(seed)
+    ph = rng.uniform(0, 2 * np.pi)
+    peg, tube = pt.Peg(9.0), pt.Tube(9.0 + clearance, 12.0)
+    res = run_episode(peg, tube, (distance * np.cos(ph), distance * np.sin(ph)), seed=seed)
+    assert res.success, res.outcome
+    assert res.extra["final_radial_error_mm"] < clearance + 0.01
+
+
+def test_fig5_case_beyond_the_safe_offset_inserts_with_imperfections():
+    res = run_episode(PEG, TUBE, FIG5, seed=11)
+    assert res.success and res.searches == 1
+    assert abs(pt.estimation.angle_diff_deg(res.hole_direction_deg, res.true_hole_direction_deg)) < 1.5
+    assert res.robot_time_s < 15.0 and res.peak_force_n < 20.0
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
+                          timeout=600)
+
+
+PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5"]
+
+
+def test_cli_simulate_json_plot_and_video(tmp_path):
+    png, mp4 = tmp_path / "e.png", tmp_path / "e.mp4"
+    proc = _cli("simulate", *PARTS, "--offset", "-7.53", "-7.2", "--seed", "2", "--json",
+                "--plot", str(png), "--video", str(mp4))
+    assert proc.returncode == 0, proc.stderr
+    rec = json.loads(proc.stdout)
+    for key in ("success", "hole_direction_deg", "true_hole_direction_deg", "robot_time_s",
+                "peak_force_n", "profile"):
+        assert key in rec
+    assert rec["success"] and len(rec["profile"]["alpha_deg"]) == len(rec["profile"]["depth_mm"]) > 400
+    assert png.stat().st_size > 50_000
+    assert mp4.stat().st_size > 50_000 and mp4.read_bytes()[4:8] == b"ftyp"
+
+
+def test_cli_simulate_ideal_profile_compares_directly_with_depth_profile():
+    proc = _cli("simulate", *PARTS, "--offset", "-7.53", "-7.2", "--ideal", "--json")
+    rec = json.loads(proc.stdout)
+    a, d = np.array(rec["profile"]["alpha_deg"]), np.array(rec["profile"]["depth_mm"])
+    exact = pt.depth_at(PEG, TUBE, 7.5, FIG5, a)[0]
+    assert np.sqrt(np.mean((d - exact) ** 2)) < 0.005
+
+
+@pytest.mark.parametrize("args,needle", [(["--tilt", "0"], "needs a tilt"),
+                                         (["--tilt", "7.5", "--seed", "x"], "invalid int value")])
+def test_cli_simulate_bad_input(args, needle):
+    parts = PARTS[:-2]
+    proc = _cli("simulate", *parts, *args, "--offset", "1", "1")
+    assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_block_filter_matches_scipy_sosfilt():
+    from scipy.signal import butter, sosfilt
+
+    from pegtube.sim.cell import _sosfilt_block
+
+    sos = butter(4, 40, fs=1000, output="sos")
+    x = np.random.default_rng(0).normal(size=(240, 6))
+    zi = np.zeros((sos.shape[0], 2, 6))
+    last = [_sosfilt_block(sos, x[i:i + 12], zi) for i in range(0, 240, 12)]
+    ref = sosfilt(sos, x, axis=0)
+    np.testing.assert_allclose(np.array(last), ref[11::12], atol=1e-12)
