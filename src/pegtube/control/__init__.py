@@ -12,15 +12,31 @@ from pegtube.control.insertion import (
     PhaseRecord,
 )
 from pegtube.control.robot import Robot, ToolPose, Wrench
+from pegtube.control.strategies import (
+    STRATEGIES,
+    DepthStrategy,
+    ForceStrategy,
+    ParticleStrategy,
+    SearchStrategy,
+    SpiralStrategy,
+    make_strategy,
+)
 
 __all__ = [
+    "STRATEGIES",
     "Abort",
     "Admittance",
+    "DepthStrategy",
     "EpisodeResult",
+    "ForceStrategy",
     "InsertionConfig",
     "InsertionController",
+    "ParticleStrategy",
     "PhaseRecord",
     "Robot",
+    "SearchStrategy",
+    "SpiralStrategy",
     "ToolPose",
     "Wrench",
+    "make_strategy",
 ]

@@ -20,14 +20,17 @@ import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pegtube.control.force import Admittance
 from pegtube.control.robot import Robot, ToolPose
-from pegtube.estimation import HoleEstimate, locate
+from pegtube.estimation import HoleEstimate
 from pegtube.geometry import Peg, Tube
+
+if TYPE_CHECKING:
+    from pegtube.control.strategies import SearchStrategy
 
 
 @dataclass(frozen=True)
@@ -169,7 +172,7 @@ class Abort(Exception):
 
 _PHASE_IDS = {n: i for i, n in enumerate(
     ["approach", "descend", "settle", "rotate", "locate", "straighten", "advance", "insert",
-     "retract", "known-hole"])}
+     "retract", "known-hole", "spiral", "touch"])}
 
 
 class InsertionController:
@@ -183,9 +186,13 @@ class InsertionController:
     """
 
     def __init__(self, robot: Robot, peg: Peg, tube: Tube, config: InsertionConfig | None = None,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None,
+                 strategy: SearchStrategy | None = None) -> None:
+        from pegtube.control.strategies import DepthStrategy
+
         self.robot, self.peg, self.tube = robot, peg, tube
         self.cfg = config or InsertionConfig()
+        self.strategy: SearchStrategy = strategy or DepthStrategy(self.cfg.method, self.cfg.use_offset)
         self._log_cb = log
         self.known_hole_xy_mm: tuple[float, float] | None = None
         self.adm = Admittance(self.cfg.contact_force_n, self.cfg.admittance_damping_n_s_per_mm,
@@ -210,7 +217,7 @@ class InsertionController:
             res.outcome = "inserted"
         except Abort as exc:
             res.outcome = str(exc)
-            self._log(f"abort: {exc}")
+            self.log(f"abort: {exc}")
             self._retract()
         finally:
             self._end_phase()
@@ -221,66 +228,54 @@ class InsertionController:
 
     def _search_and_insert(self) -> None:
         cfg, res = self.cfg, self.res
-        p = self.robot.read_pose()
+        tilt = self.strategy.search_tilt_deg(cfg)
+        res.extra["strategy"] = self.strategy.name
         z_top = cfg.surface_z_mm + cfg.approach_height_mm
-        self._begin("approach")
-        self._move_to(p.moved(z_mm=z_top, tilt_deg=cfg.tilt_deg, azimuth_deg=0.0))
-        self._begin("descend")
-        if not self._guarded_descent(tilted=True):
-            res.entered_without_touching = True
-            self._log("the peg entered without touching the tube: releasing it into the hole")
-            self._begin("straighten")
-            self._straighten(force_control=False)
-            self._begin("insert")
-            self._insert()
-            return
         while True:
+            self.begin("approach")
+            p = self.robot.read_pose()
+            self.move_to(p.moved(z_mm=z_top, tilt_deg=tilt, azimuth_deg=0.0))
+            self.begin("descend")
+            if not self.guarded_descent(tilted=tilt > 0):
+                res.entered_without_touching = True
+                self.log("the peg entered without touching the tube: releasing it into the hole")
+                if tilt > 0:
+                    self.begin("straighten")
+                    self.straighten(force_control=False)
+                break
             res.searches += 1
             if res.searches > cfg.max_searches:
                 raise Abort(f"hole not found after {cfg.max_searches} searches")
-            self._begin("settle")
-            self._hold_force(0.3)
-            est = self._rotate_and_locate()
-            self._begin("straighten")
-            self._straighten(force_control=True)
-            self._begin("advance")
-            if self._advance(est):
+            self.begin("settle")
+            self.hold_force(0.3)
+            if self.strategy.find_hole(self):
                 break
-            self._log("moved more than the peg radius without finding the hole: searching again")
-            self._begin("approach")
-            p = self.robot.read_pose()
-            self._move_to(p.moved(z_mm=z_top, tilt_deg=cfg.tilt_deg, azimuth_deg=0.0))
-            self._begin("descend")
-            if not self._guarded_descent(tilted=True):
-                res.entered_without_touching = True
-                self._begin("straighten")
-                self._straighten(force_control=False)
-                break
-        self._begin("insert")
-        self._insert()
+            self.log("moved more than the peg radius without finding the hole: searching again")
+        self.begin("insert")
+        self.insert()
 
     def _try_known_hole(self) -> bool:
         """Guarded move to the remembered hole; False (search instead) if it hits the surface."""
         cfg = self.cfg
         assert self.known_hole_xy_mm is not None
         hx, hy = self.known_hole_xy_mm
-        self._begin("known-hole")
-        self._log(f"going to the remembered hole at ({hx:.3f}, {hy:.3f}) mm")
+        self.begin("known-hole")
+        self.log(f"going to the remembered hole at ({hx:.3f}, {hy:.3f}) mm")
         p = self.robot.read_pose()
-        self._move_to(p.moved(z_mm=cfg.surface_z_mm + cfg.approach_height_mm))
-        self._move_to(ToolPose(hx, hy, cfg.surface_z_mm + cfg.approach_height_mm))
-        if self._guarded_descent(tilted=False):
-            self._log("the guarded move hit the tube surface: the remembered hole is wrong, searching")
+        self.move_to(p.moved(z_mm=cfg.surface_z_mm + cfg.approach_height_mm))
+        self.move_to(ToolPose(hx, hy, cfg.surface_z_mm + cfg.approach_height_mm))
+        if self.guarded_descent(tilted=False):
+            self.log("the guarded move hit the tube surface: the remembered hole is wrong, searching")
             self.known_hole_xy_mm = None
             self._search_and_insert()
             return True
         self.res.used_known_hole = True
-        self._begin("insert")
-        self._insert()
+        self.begin("insert")
+        self.insert()
         return True
 
     # --- phases ------------------------------------------------------------------------------
-    def _guarded_descent(self, tilted: bool) -> bool:
+    def guarded_descent(self, tilted: bool) -> bool:
         """Lower until Fz >= touch force (True) or until the peg is clearly inside the hole (False)."""
         cfg = self.cfg
         p = self.robot.read_pose()
@@ -293,29 +288,31 @@ class InsertionController:
         budget = (p.z_mm - floor) / cfg.descent_speed_mm_s
         t_end = self.robot.time_s() + cfg.timeout_factor * budget + 2.0
         while True:
-            w = self._step(p.moved(z_mm=z))
+            w = self.step(p.moved(z_mm=z))
             if w >= cfg.touch_force_n:
-                self._log(f"contact at z = {self._last.z_mm:.4f} mm (Fz {w:.2f} N)")
+                self.log(f"contact at z = {self._last.z_mm:.4f} mm (Fz {w:.2f} N)")
                 return True
             if self._last.z_mm < floor:
                 return False
             z -= dz
-            self._check_time(t_end)
+            self.check_time(t_end)
 
-    def _hold_force(self, duration_s: float) -> None:
+    def hold_force(self, duration_s: float) -> None:
         """Admittance on z at the current pose."""
         self.adm.reset()
         p = self.robot.read_pose()
         z = p.z_mm
         n = max(1, round(duration_s / self.robot.period_s))
         for _ in range(n):
-            fz = self._filtered_fz()
+            fz = self.filtered_fz()
             z += self.adm.dz_mm(fz, self.robot.period_s)
-            self._step(p.moved(z_mm=z))
+            self.step(p.moved(z_mm=z))
 
-    def _rotate_and_locate(self) -> HoleEstimate:
+    def rotate_record(self) -> dict[str, list[float]]:
+        """The tilted 360 deg rotation under force control; returns and stores the samples."""
         cfg = self.cfg
-        self._begin("rotate")
+        self.begin("rotate")
+        self.adm.reset()
         p = self.robot.read_pose()
         z = p.z_mm
         n = max(36, round(cfg.rotation_time_s / self.robot.period_s))
@@ -324,37 +321,80 @@ class InsertionController:
                                                         "fz_filtered_n", "time_s")}
         t_end = self.robot.time_s() + cfg.timeout_factor * cfg.rotation_time_s + 2.0
         for k in range(n):
-            fz = self._filtered_fz()
-            z += self.adm.dz_mm(fz, self.robot.period_s)
-            self._step(p.moved(z_mm=z, azimuth_deg=a0 + 360.0 * (k + 1) / n))
+            z += self.adm.dz_mm(self.filtered_fz(), self.robot.period_s)
+            self.step(p.moved(z_mm=z, azimuth_deg=a0 + 360.0 * (k + 1) / n))
             m = self._last
-            fz_now = self._filtered_fz()
+            fz_now = self.filtered_fz()
             sag = fz_now / cfg.tool_stiffness_n_per_mm if cfg.tool_stiffness_n_per_mm else 0.0
             prof["alpha_deg"].append(m.azimuth_deg)
             prof["depth_mm"].append(m.z_mm - cfg.surface_z_mm + sag)
-            raw = self.robot.read_wrench(filtered=False).fz_n
-            prof["fz_raw_n"].append(raw)
+            prof["fz_raw_n"].append(self.robot.read_wrench(filtered=False).fz_n)
             prof["fz_filtered_n"].append(fz_now)
             prof["time_s"].append(self.robot.time_s())
-            self._check_time(t_end)
+            self.check_time(t_end)
         self.res.profile = prof
-        self._begin("locate")
-        est = locate(prof["alpha_deg"], prof["depth_mm"], self.peg, self.tube, cfg.tilt_deg,
-                     cfg.method)
+        return prof
+
+    def accept_estimate(self, est: HoleEstimate) -> None:
+        """Record a localization result; abort if it failed."""
         self.res.estimate = est.to_dict()
         if not est:
             raise Abort(f"hole not found: {est.reason}")
         self.res.hole_direction_deg = est.hole_direction_deg
         if est.offset_mm is not None:
             self.res.estimated_offset_mm = [float(est.offset_mm[0]), float(est.offset_mm[1])]
-        self._log(f"hole direction {est.hole_direction_deg:.2f} deg ({est.method}, confidence "
-                  f"{est.confidence:.3f})" + (f", offset ({est.offset_mm[0]:.3f}, "
-                                              f"{est.offset_mm[1]:.3f}) mm" if est.offset_mm else ""))
-        self._est = est
-        return est
+        self.log(f"hole direction {est.hole_direction_deg:.2f} deg ({est.method}, confidence "
+                 f"{est.confidence:.3f})" + (f", offset ({est.offset_mm[0]:.3f}, "
+                                             f"{est.offset_mm[1]:.3f}) mm" if est.offset_mm else ""))
 
-    def _straighten(self, force_control: bool) -> None:
+    def touch(self, azimuth_deg: float, lift_mm: float = 0.4) -> float:
+        """Lift, turn the tilted peg to ``azimuth_deg`` in the air, touch down; returns the depth.
+
+        One plunge of a touch-based search (Chhatpar & Branicky): the depth at first contact,
+        measured like the rotation's samples.
+        """
         cfg = self.cfg
+        p = self.robot.read_pose()
+        self.move_to(p.moved(z_mm=p.z_mm + lift_mm))
+        q = self.robot.read_pose()
+        self.move_to(q.moved(azimuth_deg=azimuth_deg), turn_speed_deg_s=120.0)
+        if not self.guarded_descent(tilted=True):
+            return math.nan
+        m = self._last
+        return m.z_mm - cfg.surface_z_mm
+
+    def spiral(self, pitch_mm: float, speed_mm_s: float, max_radius_mm: float) -> bool:
+        """Archimedean spiral of the vertical peg under force control until the force drops."""
+        cfg = self.cfg
+        self.begin("spiral")
+        self.adm.reset()
+        p = self.robot.read_pose()
+        z = z_face = p.z_mm
+        b = pitch_mm / (2 * math.pi)
+        phi = 0.0
+        below = 0
+        t_end = self.robot.time_s() + cfg.timeout_factor * (
+            math.pi * max_radius_mm**2 / (pitch_mm * speed_mm_s)) + 5.0
+        while b * phi < max_radius_mm:
+            rad = max(b * phi, pitch_mm / 4)
+            phi += speed_mm_s * self.robot.period_s / math.hypot(rad, b)  # constant path speed
+            x = p.x_mm + b * phi * math.cos(phi)
+            y = p.y_mm + b * phi * math.sin(phi)
+            z += self.adm.dz_mm(self.filtered_fz(), self.robot.period_s)
+            self.step(ToolPose(x, y, z))
+            below = below + 1 if self.filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n else 0
+            if below >= _DROP_CYCLES or self._last.z_mm < z_face - cfg.drop_depth_mm:
+                self.log(f"force dropped at spiral radius {b * phi:.3f} mm")
+                self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
+                return True
+            self.check_time(t_end)
+        return False
+
+    def straighten(self, force_control: bool) -> None:
+        """Tilt back to vertical, keeping the contact force (feed-forward of the r sin(tilt) drop)."""
+        cfg = self.cfg
+        if force_control:
+            self.begin("straighten")
         p = self.robot.read_pose()
         z = p.z_mm
         n = max(1, round(cfg.straighten_time_s / self.robot.period_s))
@@ -365,24 +405,28 @@ class InsertionController:
             if force_control:
                 # feed-forward: resting on its rim, the cap centre sits r sin(tilt) above the contact
                 z += r * (math.sin(math.radians(tilt)) - math.sin(math.radians(tilt_prev)))
-                z += self.adm.dz_mm(self._filtered_fz(), self.robot.period_s)
-            self._step(p.moved(z_mm=z, tilt_deg=tilt))
+                z += self.adm.dz_mm(self.filtered_fz(), self.robot.period_s)
+            self.step(p.moved(z_mm=z, tilt_deg=tilt))
         if force_control:
-            self._hold_force(0.25)
+            self.hold_force(0.25)
 
-    def _advance(self, est: HoleEstimate) -> bool:
-        """Move toward the hole under force control until the force drops; False if past r."""
+    def advance(self, direction_deg: float, distance_mm: float | None = None) -> bool:
+        """Move toward the hole under force control until the force drops; False if past r.
+
+        With an estimated ``distance_mm`` the peg moves fast to just short of it, then creeps.
+        """
         cfg = self.cfg
+        self.begin("advance")
+        self.adm.reset()
         p = self.robot.read_pose()
         z = p.z_mm
         z_face = p.z_mm  # vertical peg on the face
-        phi = math.radians(est.hole_direction_deg)
+        phi = math.radians(direction_deg)
         ux, uy = math.cos(phi), math.sin(phi)
-        # with a fitted offset, move fast to just short of the hole, then creep past it
         fast_mm = 0.0
-        if cfg.use_offset and est.offset_mm is not None:
+        if distance_mm is not None:
             gap = self.tube.inner_radius_mm - self.peg.radius_mm
-            fast_mm = max(0.0, math.hypot(*est.offset_mm) - 3.0 * gap - 0.3)
+            fast_mm = max(0.0, distance_mm - 3.0 * gap - 0.3)
         clearance = self.tube.inner_radius_mm - self.peg.radius_mm
         # the paper's check: re-search after moving the peg radius without finding the hole; after a
         # fast move to a fitted position, a short creep past it is all that should be needed
@@ -398,19 +442,19 @@ class InsertionController:
             x += ux * step
             y += uy * step
             travelled += step
-            fz = self._filtered_fz()
+            fz = self.filtered_fz()
             z += self.adm.dz_mm(fz, self.robot.period_s)
-            self._step(ToolPose(x, y, z))
-            low = self._filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n
+            self.step(ToolPose(x, y, z))
+            low = self.filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n
             below = below + 1 if low else 0  # debounce: a few cycles in a row, not one noisy sample
             if below >= _DROP_CYCLES or self._last.z_mm < z_face - cfg.drop_depth_mm:
-                self._log(f"force dropped after {travelled:.3f} mm: the peg is over the hole")
+                self.log(f"force dropped after {travelled:.3f} mm: the peg is over the hole")
                 self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
                 return True
-            self._check_time(t_end)
+            self.check_time(t_end)
         return False
 
-    def _insert(self) -> None:
+    def insert(self) -> None:
         cfg = self.cfg
         p = self.robot.read_pose()
         target = cfg.surface_z_mm - cfg.insert_depth_mm
@@ -419,16 +463,16 @@ class InsertionController:
         t_end = self.robot.time_s() + cfg.timeout_factor * (p.z_mm - target) / cfg.insert_speed_mm_s + 2.0
         while self._last.z_mm > target + 0.05:
             z = max(target, z - dz)
-            fz = self._step(p.moved(z_mm=z, tilt_deg=0.0))
+            fz = self.step(p.moved(z_mm=z, tilt_deg=0.0))
             if fz > cfg.jam_force_n:
                 raise Abort(f"jammed during insertion at z = {self._last.z_mm:.3f} mm (Fz {fz:.1f} N)")
-            self._check_time(t_end)
+            self.check_time(t_end)
         self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
-        self._log(f"inserted to z = {self._last.z_mm:.3f} mm")
+        self.log(f"inserted to z = {self._last.z_mm:.3f} mm")
 
     def _retract(self) -> None:
         """Back up vertically to the approach height (best effort, never raises)."""
-        self._begin("retract")
+        self.begin("retract")
         try:
             p = self.robot.read_pose()
             top = self.cfg.surface_z_mm + self.cfg.approach_height_mm + 5.0
@@ -437,31 +481,33 @@ class InsertionController:
                 self.robot.command(p.moved(z_mm=p.z_mm + (top - p.z_mm) * (k + 1) / n))
                 self.robot.cycle()
         except Exception as exc:
-            self._log(f"retract failed: {exc}")
+            self.log(f"retract failed: {exc}")
         self._end_phase()
 
     # --- plumbing ----------------------------------------------------------------------------
-    def _move_to(self, target: ToolPose) -> None:
+    def move_to(self, target: ToolPose, turn_speed_deg_s: float = 20.0) -> None:
         """Straight-line move with position control (no force loop), guarded by the force limit."""
         p = self.robot.read_pose()
         dist = math.dist((p.x_mm, p.y_mm, p.z_mm), (target.x_mm, target.y_mm, target.z_mm))
         dtilt = abs(target.tilt_deg - p.tilt_deg)
-        dur = max(dist / self.cfg.move_speed_mm_s, dtilt / 20.0, self.robot.period_s)
+        daz = abs((target.azimuth_deg - p.azimuth_deg + 180.0) % 360.0 - 180.0) if p.tilt_deg > 0 else 0.0
+        dur = max(dist / self.cfg.move_speed_mm_s, dtilt / 20.0, daz / turn_speed_deg_s,
+                  self.robot.period_s)
         n = max(1, round(dur / self.robot.period_s))
         t_end = self.robot.time_s() + self.cfg.timeout_factor * dur + 2.0
         for k in range(n):
             s = (k + 1) / n
-            self._step(ToolPose(p.x_mm + (target.x_mm - p.x_mm) * s,
-                                p.y_mm + (target.y_mm - p.y_mm) * s,
-                                p.z_mm + (target.z_mm - p.z_mm) * s,
-                                p.tilt_deg + (target.tilt_deg - p.tilt_deg) * s,
-                                target.azimuth_deg))
-            self._check_time(t_end)
+            az = p.azimuth_deg + ((target.azimuth_deg - p.azimuth_deg + 180.0) % 360.0 - 180.0) * s
+            self.step(ToolPose(p.x_mm + (target.x_mm - p.x_mm) * s,
+                               p.y_mm + (target.y_mm - p.y_mm) * s,
+                               p.z_mm + (target.z_mm - p.z_mm) * s,
+                               p.tilt_deg + (target.tilt_deg - p.tilt_deg) * s, az))
+            self.check_time(t_end)
 
-    def _filtered_fz(self) -> float:
+    def filtered_fz(self) -> float:
         return self.robot.read_wrench(filtered=True).fz_n
 
-    def _step(self, pose: ToolPose) -> float:
+    def step(self, pose: ToolPose) -> float:
         """Command, cycle, read, record, check the force limit and workspace; returns filtered Fz."""
         cfg = self.cfg
         self.robot.command(pose)
@@ -491,11 +537,11 @@ class InsertionController:
             raise Abort(f"workspace limit: below z = {cfg.surface_z_mm - cfg.insert_depth_mm - 5.0:g} mm")
         return w.fz_n
 
-    def _check_time(self, t_end: float) -> None:
+    def check_time(self, t_end: float) -> None:
         if self.robot.time_s() > t_end:
             raise Abort(f"timeout in phase {self._phase}")
 
-    def _begin(self, name: str) -> None:
+    def begin(self, name: str) -> None:
         self._end_phase()
         self._phase = name
         self.res.phases.append(PhaseRecord(name, self.robot.time_s()))
@@ -504,7 +550,7 @@ class InsertionController:
         if self.res.phases and math.isnan(self.res.phases[-1].end_s):
             self.res.phases[-1].end_s = self.robot.time_s()
 
-    def _log(self, msg: str) -> None:
+    def log(self, msg: str) -> None:
         line = f"[{self.robot.time_s():7.3f} s] {self._phase:10s} {msg}"
         self.res.log.append(line)
         if self._log_cb is not None:

@@ -37,7 +37,7 @@ def _depths(particles: NDArray[np.float64], alpha_rad: NDArray[np.float64], thet
 
 def locate_particle(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
                     rng: np.random.Generator, n_particles: int = 2000, batch: int = 12,
-                    passes: int = 2,
+                    passes: int = 2, final_moves: int = 4, move_samples: int = 60,
                     prior_radius_mm: float | None = None, bias_range_mm: float = 0.3) -> HoleEstimate:
     """Sequential importance resampling over the profile's samples, in recording order."""
     n = p.alpha_deg.size
@@ -80,9 +80,36 @@ def locate_particle(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
                 parts = parts + rng.normal(size=parts.shape) * jitter
                 logw = np.zeros(n_particles)
                 resamples += 1
+    # resample-move: a few Metropolis sweeps on the plain likelihood of (a subsample of) all the
+    # data rejuvenate the cloud that sequential resampling has impoverished
     w = np.exp(logw - logw.max())
     w /= w.sum()
-    top = int(np.argmax(w))
+    if final_moves > 0:
+        pos = (rng.uniform() + np.arange(n_particles)) / n_particles
+        parts = parts[np.minimum(np.searchsorted(np.cumsum(w), pos), n_particles - 1)]
+        sub = rng.choice(n, size=min(n, move_samples), replace=False)
+
+        def loglik(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            r = (p.depth_mm[sub][None, :] - _depths(x, alpha[sub], theta, peg, tube)) / sigma
+            like = (1 - OUTLIER_WEIGHT) * np.exp(-0.5 * r * r) / sigma + OUTLIER_WEIGHT / 2.0
+            return np.asarray(np.log(like).sum(axis=1) * n / sub.size)
+
+        ll = loglik(parts)
+        for _ in range(final_moves):
+            step = np.maximum(parts.std(axis=0), [1e-3, 1e-3, 1e-4]) * 0.5
+            prop = parts + rng.normal(size=parts.shape) * step
+            llp = loglik(prop)
+            acc = np.log(rng.uniform(size=n_particles)) < (llp - ll)
+            inside = np.hypot(prop[:, 0], prop[:, 1]) <= rad
+            acc &= inside
+            parts[acc], ll[acc] = prop[acc], llp[acc]
+        logw = np.zeros(n_particles)
+        score = ll  # equal weights now; the mode is the best-scoring particle
+    else:
+        score = logw
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    top = int(np.argmax(score))
     near = np.hypot(*(parts[:, :2] - parts[top, :2]).T) < 1.0
     wn = w * near
     mass = float(wn.sum())

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from pegtube.control import EpisodeResult, InsertionConfig, InsertionController
+from pegtube.control import EpisodeResult, InsertionConfig, InsertionController, SearchStrategy
 from pegtube.geometry import Peg, Tube, hole_direction_deg
 from pegtube.sim.cell import CellConfig, SimCell
 
@@ -18,7 +18,8 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
                 seed: int = 0, cell: CellConfig | None = None,
                 insertion: InsertionConfig | None = None, video: str | Path | None = None,
                 log: Callable[[str], None] | None = None,
-                progress: Callable[[float], None] | None = None) -> EpisodeResult:
+                progress: Callable[[float], None] | None = None,
+                strategy: SearchStrategy | None = None) -> EpisodeResult:
     """Simulate one search-and-insert episode with the peg starting above ``offset_mm``.
 
     Args:
@@ -30,6 +31,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         video: write an MP4 of the episode here (offscreen rendering, MUJOCO_GL=egl).
         log: receives the controller's log lines.
         progress: receives the robot time [s] every simulated second.
+        strategy: the search strategy (default: the depth method with ``insertion.method``).
     """
     from dataclasses import replace
 
@@ -37,7 +39,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     start = (float(offset_mm[0]), float(offset_mm[1]), ins.surface_z_mm + ins.approach_height_mm + 1.0)
     sim = SimCell(peg, tube, start, cell, seed=seed)
     robot = sim if video is None and progress is None else _Observed(sim, video, progress)
-    ctrl = InsertionController(robot, peg, tube, ins, log=log)
+    ctrl = InsertionController(robot, peg, tube, ins, log=log, strategy=strategy)
     res = ctrl.run()
     if isinstance(robot, _Observed):
         robot.close()
@@ -52,8 +54,11 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         "max_penetration_mm": sim.max_penetration_mm,
         "physics_wall_s": sim.physics_wall_s,
     })
-    if res.success and true[2] > -0.5 * ins.insert_depth_mm:
-        res.success, res.outcome = False, "the peg did not go in (simulation check)"
+    if res.success and (true[2] > -0.5 * ins.insert_depth_mm
+                        or math.hypot(true[0], true[1]) > tube.inner_radius_mm):
+        # the controller believed it; the truth says the peg is not in the hole (e.g. it dropped
+        # into the pocket beside the tube, the peg-in-tube trap)
+        res.success, res.outcome = False, "the peg did not go into the hole (simulation check)"
     return res
 
 

@@ -1,0 +1,180 @@
+"""Search strategies on the same small interface, for the controller and for campaigns.
+
+A strategy starts where the guarded descent made contact. It ends, returning True, when the peg is
+over the hole (the force dropped). It returns False to ask for a re-search, and raises ``Abort``
+to give up. Each one uses only the controller's motion primitives, so any :class:`Robot` can run
+any strategy.
+
+* ``depth``: the paper's method. A tilted rotation, then :func:`pegtube.locate` (argmin, cusp,
+  fit, particle or auto), straighten, then advance; with a fitted offset the advance is a fast
+  move.
+* ``spiral``: blind Archimedean spiral search of the vertical peg under force control (ref. [4]).
+  The pitch comes from the clearance, the speed from the time the force drop needs.
+* ``force``: the same tilted rotation, but the direction comes from the force surge after the
+  cusp (the paper's Fig. 7 comparison), raw or filtered, with the filter lag subtracted.
+* ``particle``: repeated touches (plunges) of the tilted peg at several azimuths, localized by the
+  depth-map particle filter of Chhatpar & Branicky (ref. [3]), then a move to the estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from pegtube.estimation import locate
+from pegtube.estimation.force import locate_force
+from pegtube.estimation.particle import locate_particle
+from pegtube.estimation.profile_data import CleanProfile
+
+if TYPE_CHECKING:
+    from pegtube.control.insertion import InsertionConfig, InsertionController
+
+
+class SearchStrategy(ABC):
+    """Find the hole from first contact. Subclasses set ``name`` and implement :meth:`find_hole`."""
+
+    name: ClassVar[str]
+
+    def search_tilt_deg(self, cfg: InsertionConfig) -> float:
+        """Tilt at which the peg approaches and touches down."""
+        return cfg.tilt_deg
+
+    @abstractmethod
+    def find_hole(self, ctl: InsertionController) -> bool:
+        """Bring the peg over the hole (True), or ask for a re-search (False)."""
+
+
+@dataclass
+class DepthStrategy(SearchStrategy):
+    """The paper's depth-profile search with a selectable localization method."""
+
+    method: str = "auto"
+    use_offset: bool = True
+    name: ClassVar[str] = "depth"
+
+    def find_hole(self, ctl: InsertionController) -> bool:
+        prof = ctl.rotate_record()
+        ctl.begin("locate")
+        est = locate(prof["alpha_deg"], prof["depth_mm"], ctl.peg, ctl.tube, ctl.cfg.tilt_deg,
+                     self.method)
+        ctl.accept_estimate(est)
+        ctl.straighten(force_control=True)
+        dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None
+        return ctl.advance(est.hole_direction_deg, dist)
+
+
+@dataclass
+class SpiralStrategy(SearchStrategy):
+    """Blind spiral search (ref. [4]), as commercial force-control packages implement it.
+
+    Attributes:
+        pitch_factor: pitch = this x radial clearance. Every point then lies within half a pitch
+            of the path, which is inside the capture zone.
+        dwell_cycles: control cycles the peg must spend over the hole for the drop to register;
+            it sets the speed, v = 2 x clearance / (dwell_cycles x period).
+        max_speed_mm_s: speed cap.
+        max_radius_factor: the spiral stops at this x the peg radius (then: re-search).
+    """
+
+    pitch_factor: float = 1.5
+    dwell_cycles: int = 6
+    max_speed_mm_s: float = 10.0
+    max_radius_factor: float = 1.5
+    name: ClassVar[str] = "spiral"
+
+    def search_tilt_deg(self, cfg: InsertionConfig) -> float:
+        return 0.0
+
+    def find_hole(self, ctl: InsertionController) -> bool:
+        clearance = ctl.tube.inner_radius_mm - ctl.peg.radius_mm
+        pitch = self.pitch_factor * clearance
+        speed = min(self.max_speed_mm_s, 2.0 * clearance / (self.dwell_cycles * ctl.robot.period_s))
+        ctl.log(f"spiral: pitch {pitch:.3f} mm, speed {speed:.2f} mm/s")
+        return ctl.spiral(pitch, speed, self.max_radius_factor * ctl.peg.radius_mm)
+
+
+@dataclass
+class ForceStrategy(SearchStrategy):
+    """Hole direction from the force surge of the tilted rotation (Fig. 7), then the creep.
+
+    Attributes:
+        signal: ``"filtered"`` (the real-time low-pass output) or ``"raw"``.
+        filter_delay_s: group delay of the robot's force filter, subtracted when the filtered
+            signal is used (10.3 ms for the paper's 4th-order 40 Hz Butterworth run at 1 kHz);
+            0 leaves the lag in, as the paper observed it.
+    """
+
+    signal: str = "filtered"
+    filter_delay_s: float = 0.0103
+    name: ClassVar[str] = "force"
+
+    def find_hole(self, ctl: InsertionController) -> bool:
+        prof = ctl.rotate_record()
+        ctl.begin("locate")
+        omega = 360.0 / ctl.cfg.rotation_time_s
+        if self.signal == "raw":
+            est = locate_force(prof["alpha_deg"], prof["fz_raw_n"], 0.0, smooth_deg=3.0)
+        else:
+            est = locate_force(prof["alpha_deg"], prof["fz_filtered_n"], self.filter_delay_s * omega)
+        ctl.accept_estimate(est)
+        ctl.straighten(force_control=True)
+        return ctl.advance(est.hole_direction_deg, None)
+
+
+@dataclass
+class ParticleStrategy(SearchStrategy):
+    """Touch-based particle-filter localization (Chhatpar & Branicky 2005).
+
+    Attributes:
+        touches: plunges of the tilted peg, at evenly spread azimuths.
+        particles: particle count of the filter.
+        depth_noise_mm: assumed depth noise of one touch (1 sigma).
+        seed: the filter's random generator.
+    """
+
+    touches: int = 24
+    particles: int = 2000
+    depth_noise_mm: float = 0.02
+    seed: int = 0
+    name: ClassVar[str] = "particle"
+
+    def find_hole(self, ctl: InsertionController) -> bool:
+        ctl.begin("touch")
+        start = ctl.robot.read_pose().azimuth_deg
+        alpha, depth = [], []
+        for k in range(self.touches):
+            a = (start + 360.0 * k / self.touches) % 360.0
+            d = ctl.touch(a)
+            if math.isfinite(d):
+                alpha.append(a)
+                depth.append(d)
+        ctl.res.profile = {"alpha_deg": alpha, "depth_mm": depth}
+        ctl.begin("locate")
+        a_arr, d_arr = np.array(alpha), np.array(depth)
+        order = np.argsort(a_arr)
+        gaps = np.diff(np.concatenate([a_arr[order], a_arr[order][:1] + 360.0])) if a_arr.size else [360]
+        clean = CleanProfile(a_arr[order], d_arr[order], 0, 0, self.depth_noise_mm, float(np.max(gaps)))
+        est = locate_particle(clean, ctl.peg, ctl.tube, ctl.cfg.tilt_deg, np.random.default_rng(self.seed),
+                              n_particles=self.particles, batch=4, passes=3)
+        ctl.accept_estimate(est)
+        ctl.straighten(force_control=True)
+        dist = math.hypot(*est.offset_mm) if est.offset_mm is not None else None
+        return ctl.advance(est.hole_direction_deg, dist)
+
+
+STRATEGIES: dict[str, type[SearchStrategy]] = {
+    "depth": DepthStrategy, "spiral": SpiralStrategy, "force": ForceStrategy, "particle": ParticleStrategy,
+}
+
+
+def make_strategy(name: str, **options: object) -> SearchStrategy:
+    """A strategy by name (``depth``, ``spiral``, ``force``, ``particle``) with keyword options."""
+    from pegtube.errors import PegtubeError
+
+    if name not in STRATEGIES:
+        raise PegtubeError(f"strategy={name!r} is unknown; allowed: {', '.join(STRATEGIES)}")
+    return STRATEGIES[name](**options)
