@@ -12,7 +12,7 @@ OUT ?= demo-output
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[sim,dev]'
+	$(BIN)/python -m pip install --quiet -e '.[sim,campaign,dev]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -290,6 +290,59 @@ def episode_summary(res: Any) -> str:
     return "\n".join(lines)
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from pegtube.campaign import CampaignSpec, run_campaign
+
+    base: dict[str, Any] = {}
+    if args.config:
+        base = asdict(CampaignSpec.from_toml(args.config))
+    over = {"trials": args.trials, "seed": args.seed, "strategies": args.strategies,
+            "peg_radius_mm": args.peg_radius, "clearance_mm": args.clearance, "wall_mm": args.wall,
+            "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "friction": args.friction,
+            "method": args.method}
+    base.update({k: v for k, v in over.items() if v is not None})
+    if args.ideal:
+        base["ideal"] = True
+    spec = CampaignSpec.from_mapping(base)
+    if args.resume and not Path(args.out).exists():
+        raise PegtubeError(f"--resume: {args.out} does not exist yet; run without --resume first")
+    n = run_campaign(spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                     resume=args.resume, progress=not args.no_progress)
+    print(f"{n} trials run; results in {args.out}")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from pegtube.campaign import replay, same_result
+
+    new, old = replay(args.results, args.trial, args.strategy)
+    keys = ("success", "outcome", "robot_time_s", "peak_force_n", "hole_direction_deg",
+            "true_hole_direction_deg", "searches")
+    if args.json:
+        print(json.dumps({"replayed": new, "stored": old}, default=str))
+    else:
+        for k in keys:
+            print(f"{k:24s} replayed {new[k]!s:28s} stored {old[k] if old else '-'!s}")
+    if old is not None and not same_result(new, old):
+        sys.stderr.write("pegtube: replay differs from the stored result\n")
+        return 1
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pegtube.campaign import ResultStore
+    from pegtube.report.campaign_report import write_report
+
+    rows = ResultStore(args.results).rows()
+    if not rows:
+        raise PegtubeError(f"{args.results} has no finished trials yet")
+    md = write_report(rows, args.out, args.html, title=f"pegtube campaign: {args.results}")
+    print(md)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``pegtube`` parser with all subcommands."""
     parser = _Parser(prog="pegtube", description=__doc__)
@@ -338,6 +391,40 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--video", metavar="FILE.mp4", help="render the episode offscreen")
     sp.add_argument("--save", metavar="FILE.json", help="save the full result record")
     sp.set_defaults(func=_cmd_simulate)
+
+    cp = sub.add_parser("campaign", help="Monte-Carlo campaign of simulated episodes on Dask")
+    cp.add_argument("config", nargs="?", metavar="CONFIG.toml", help="campaign spec ([campaign] table)")
+    cp.add_argument("--out", required=True, metavar="RESULTS.csv", help="results file (appended)")
+    cp.add_argument("--trials", type=int, help="trials per strategy")
+    cp.add_argument("--seed", type=int)
+    cp.add_argument("--strategies", nargs="+", metavar="NAME", help="depth spiral force particle")
+    cp.add_argument("--peg-radius", type=_finite, nargs="+", metavar="MM", help="value or LOW HIGH")
+    cp.add_argument("--clearance", type=_finite, nargs="+", metavar="MM", help="value or LOW HIGH")
+    cp.add_argument("--wall", type=_finite, metavar="MM")
+    cp.add_argument("--tilt", type=_finite, nargs="+", metavar="DEG", help="value or LOW HIGH")
+    cp.add_argument("--offset-frac", type=_finite, nargs="+", metavar="F",
+                    help="start offset / peg radius: value or LOW HIGH (default 0 1.2)")
+    cp.add_argument("--friction", type=_finite)
+    cp.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"))
+    cp.add_argument("--ideal", action="store_true", help="imperfections off (friction stays)")
+    cp.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler (default: local)")
+    cp.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    cp.add_argument("--resume", action="store_true", help="continue an interrupted campaign")
+    cp.add_argument("--no-progress", action="store_true")
+    cp.set_defaults(func=_cmd_campaign)
+
+    rp = sub.add_parser("replay", help="run one stored campaign trial again, alone")
+    rp.add_argument("results", metavar="RESULTS.csv")
+    rp.add_argument("--trial", type=int, required=True)
+    rp.add_argument("--strategy", required=True)
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(func=_cmd_replay)
+
+    rep = sub.add_parser("report", help="tables and figures of a campaign")
+    rep.add_argument("results", metavar="RESULTS.csv")
+    rep.add_argument("--html", metavar="report.html", help="self-contained HTML report")
+    rep.add_argument("--out", metavar="DIR", help="write the figures (PNG) and report.md here")
+    rep.set_defaults(func=_cmd_report)
 
     for register in _EXTRA_COMMANDS:
         register(sub)

@@ -1,0 +1,153 @@
+"""Campaign specification (TOML or flags) and the deterministic list of trials it stands for."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pegtube.control.strategies import STRATEGIES
+from pegtube.errors import PegtubeError
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """N seeded trials per strategy, the same trials for every strategy.
+
+    Lengths in [mm], angles in [deg]. Ranges are ``[low, high]`` pairs drawn uniformly per trial;
+    a single value fixes the parameter.
+
+    Attributes:
+        trials: trials per strategy.
+        seed: campaign seed; trial i draws from ``default_rng([seed, i])``.
+        strategies: names from ``pegtube.control.STRATEGIES``.
+        peg_radius_mm: peg radius r (range allowed).
+        clearance_mm: radial clearance R1 - r (range allowed).
+        wall_mm: tube wall R2 - R1.
+        tube_height_mm: tube height H.
+        tilt_deg: search tilt (range allowed).
+        offset_frac: start offset distance as a fraction of r, drawn in this range (random
+            direction).
+        ideal: switch off the imperfections (friction stays).
+        friction: peg-tube friction coefficient.
+        method: localization method of the depth strategy.
+    """
+
+    trials: int = 50
+    seed: int = 0
+    strategies: tuple[str, ...] = ("depth", "spiral", "force", "particle")
+    peg_radius_mm: tuple[float, float] = (9.0, 9.0)
+    clearance_mm: tuple[float, float] = (0.10, 0.10)
+    wall_mm: float = 3.0
+    tube_height_mm: float = 40.0
+    tilt_deg: tuple[float, float] = (7.5, 7.5)
+    offset_frac: tuple[float, float] = (0.0, 1.2)
+    ideal: bool = False
+    friction: float = 0.3
+    method: str = "auto"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.trials, int) and self.trials > 0):
+            raise PegtubeError(f"trials={self.trials!r} is invalid; a positive integer is required")
+        bad = [s for s in self.strategies if s not in STRATEGIES]
+        if bad or not self.strategies:
+            raise PegtubeError(f"strategies={list(self.strategies)!r}: unknown {bad}; allowed: "
+                               f"{', '.join(STRATEGIES)}")
+        for name in ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac"):
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+                raise PegtubeError(f"{name}=[{lo}, {hi}] is invalid; allowed: finite 0 <= low <= high")
+        if self.peg_radius_mm[0] <= 0 or self.clearance_mm[0] <= 0:
+            raise PegtubeError("peg_radius_mm and clearance_mm must be > 0")
+        if not (0 < self.tilt_deg[0] and self.tilt_deg[1] < 45):
+            raise PegtubeError(f"tilt_deg={list(self.tilt_deg)}: allowed 0 < tilt < 45")
+        if not (self.wall_mm > 0 and self.tube_height_mm > 0 and self.friction >= 0):
+            raise PegtubeError("wall_mm and tube_height_mm must be > 0, friction >= 0")
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any]) -> CampaignSpec:
+        """Build from a dict (a TOML table or JSON); scalars for ranges are widened to [x, x]."""
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise PegtubeError(f"unknown campaign keys {sorted(unknown)}; allowed: {sorted(known)}")
+        kw: dict[str, Any] = {}
+        for k, v in data.items():
+            if k in ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac"):
+                if isinstance(v, list | tuple) and len(v) == 1:
+                    v = v[0]
+                if isinstance(v, int | float):
+                    v = (float(v), float(v))
+                elif isinstance(v, list | tuple) and len(v) == 2:
+                    v = (float(v[0]), float(v[1]))
+                else:
+                    raise PegtubeError(f"{k}={v!r}: a number or a [low, high] pair is required")
+            elif k == "strategies":
+                v = tuple(v) if isinstance(v, list | tuple) else (v,)
+            kw[k] = v
+        return cls(**kw)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> CampaignSpec:
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as exc:
+            raise PegtubeError(f"cannot read {path}: {exc.strerror}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise PegtubeError(f"{path}: not valid TOML ({exc})") from None
+        return cls.from_mapping(data.get("campaign", data))
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial: everything needed to replay it alone."""
+
+    trial: int
+    strategy: str
+    seed: int
+    peg_radius_mm: float
+    inner_radius_mm: float
+    outer_radius_mm: float
+    tube_height_mm: float
+    tilt_deg: float
+    offset_x_mm: float
+    offset_y_mm: float
+    ideal: bool
+    friction: float
+    method: str = "auto"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> tuple[int, str]:
+        return (self.trial, self.strategy)
+
+    @property
+    def offset_mm(self) -> float:
+        return math.hypot(self.offset_x_mm, self.offset_y_mm)
+
+
+def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
+    """The campaign's trials, trial-major: trial i has the same draws for every strategy."""
+    out: list[TrialSpec] = []
+    for i in range(spec.trials):
+        rng = np.random.default_rng([spec.seed, i])
+        r = float(rng.uniform(*spec.peg_radius_mm))
+        c = float(rng.uniform(*spec.clearance_mm))
+        tilt = float(rng.uniform(*spec.tilt_deg))
+        d = float(rng.uniform(*spec.offset_frac)) * r
+        ph = float(rng.uniform(0.0, 2 * math.pi))
+        seed = int(rng.integers(0, 2**31 - 1))
+        for s in spec.strategies:
+            out.append(TrialSpec(i, s, seed, r, r + c, r + c + spec.wall_mm, spec.tube_height_mm, tilt,
+                                 d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
+                                 spec.method))
+    return out

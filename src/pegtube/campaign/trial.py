@@ -1,0 +1,70 @@
+"""Running one trial: a pure function of its TrialSpec (what the Dask workers execute)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+from typing import Any
+
+from pegtube.campaign.spec import TrialSpec
+from pegtube.control import InsertionConfig, make_strategy
+from pegtube.estimation import angle_diff_deg
+from pegtube.geometry import Peg, Tube
+
+RESULT_COLUMNS = [
+    "success", "outcome", "robot_time_s", "peak_force_n", "path_length_mm", "searches",
+    "hole_direction_deg", "true_hole_direction_deg", "direction_error_deg", "final_radial_error_mm",
+    "entered_without_touching", "search_time_s", "insert_time_s", "wall_s",
+]
+SPEC_COLUMNS = ["trial", "strategy", "seed", "peg_radius_mm", "inner_radius_mm", "outer_radius_mm",
+                "tube_height_mm", "tilt_deg", "offset_x_mm", "offset_y_mm", "ideal", "friction", "method"]
+COLUMNS = SPEC_COLUMNS + ["offset_mm", "offset_frac"] + RESULT_COLUMNS
+
+_SEARCH_PHASES = ("settle", "rotate", "locate", "straighten", "advance", "spiral", "touch")
+
+
+def strategy_for(t: TrialSpec) -> Any:
+    """The strategy object of a trial (its randomness seeded from the trial)."""
+    if t.strategy == "depth":
+        return make_strategy("depth", method=t.method)
+    if t.strategy == "particle":
+        return make_strategy("particle", seed=t.seed)
+    return make_strategy(t.strategy)
+
+
+def run_trial(t: TrialSpec) -> dict[str, Any]:
+    """Simulate one episode and flatten what matters into a result row."""
+    from pegtube.sim import CellConfig
+    from pegtube.sim.episode import run_episode
+
+    t0 = time.perf_counter()
+    cell = CellConfig(friction=t.friction)
+    if t.ideal:
+        cell = cell.ideal()
+    res = run_episode(Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm),
+                      (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
+                      insertion=InsertionConfig(method=t.method), strategy=strategy_for(t))
+    phases = res.phase_times_s()
+    row: dict[str, Any] = {k: v for k, v in asdict(t).items() if k in SPEC_COLUMNS}
+    err = (abs(angle_diff_deg(res.hole_direction_deg, res.true_hole_direction_deg))
+           if res.hole_direction_deg is not None and res.true_hole_direction_deg is not None else math.nan)
+    row.update({
+        "offset_mm": t.offset_mm,
+        "offset_frac": t.offset_mm / t.peg_radius_mm,
+        "success": bool(res.success),
+        "outcome": res.outcome,
+        "robot_time_s": res.robot_time_s,
+        "peak_force_n": res.peak_force_n,
+        "path_length_mm": res.path_length_mm,
+        "searches": res.searches,
+        "hole_direction_deg": res.hole_direction_deg if res.hole_direction_deg is not None else math.nan,
+        "true_hole_direction_deg": res.true_hole_direction_deg,
+        "direction_error_deg": err,
+        "final_radial_error_mm": res.extra.get("final_radial_error_mm", math.nan),
+        "entered_without_touching": bool(res.entered_without_touching),
+        "search_time_s": sum(phases.get(p, 0.0) for p in _SEARCH_PHASES),
+        "insert_time_s": phases.get("insert", 0.0),
+        "wall_s": time.perf_counter() - t0,
+    })
+    return row

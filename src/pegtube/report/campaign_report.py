@@ -1,0 +1,179 @@
+"""Tables and figures of a campaign: success vs offset, time to insert, peak forces, per strategy."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+STRATEGY_ORDER = ("depth", "spiral", "force", "particle")
+COLORS = {"depth": "tab:blue", "spiral": "tab:orange", "force": "tab:green", "particle": "tab:purple"}
+
+
+def _strategies(rows: list[dict[str, Any]]) -> list[str]:
+    present = {r["strategy"] for r in rows}
+    return [s for s in STRATEGY_ORDER if s in present] + sorted(present - set(STRATEGY_ORDER))
+
+
+def _bins(rows: list[dict[str, Any]]) -> list[tuple[float, float]]:
+    hi = max(float(r["offset_frac"]) for r in rows)
+    edges = [0.0, 0.4, 0.8, 1.0, 1.2, 1.6]
+    edges = [e for e in edges if e < hi] + [max(hi, 1e-9) + 1e-9]
+    return list(zip(edges[:-1], edges[1:], strict=True))
+
+
+def summary_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One line per strategy: n, success rate, median / p95 robot time of successes, peak force."""
+    out = []
+    for s in _strategies(rows):
+        rs = [r for r in rows if r["strategy"] == s]
+        ok = [r for r in rs if r["success"] is True]
+        t = np.array([r["robot_time_s"] for r in ok]) if ok else np.array([np.nan])
+        f = np.array([r["peak_force_n"] for r in rs])
+        far = [r for r in ok if float(r["offset_mm"]) >= 5.0]
+        tf = np.array([r["robot_time_s"] for r in far]) if far else np.array([np.nan])
+        out.append({"strategy": s, "n": len(rs), "success_pct": 100.0 * len(ok) / max(len(rs), 1),
+                    "time_median_s": float(np.median(t)), "time_p95_s": float(np.percentile(t, 95)),
+                    "time_median_far_s": float(np.median(tf)),
+                    "peak_force_median_n": float(np.median(f)), "peak_force_max_n": float(np.max(f))})
+    return out
+
+
+def success_by_offset(rows: list[dict[str, Any]]) -> tuple[list[tuple[float, float]], dict[str, list[tuple[int, float]]]]:
+    """Per strategy and offset band (fractions of r): (n, success %)."""
+    bins = _bins(rows)
+    table: dict[str, list[tuple[int, float]]] = {}
+    for s in _strategies(rows):
+        line = []
+        for lo, hi in bins:
+            rs = [r for r in rows if r["strategy"] == s and lo <= float(r["offset_frac"]) < hi]
+            n_ok = sum(r["success"] is True for r in rs)
+            line.append((len(rs), 100.0 * n_ok / len(rs) if rs else float("nan")))
+        table[s] = line
+    return bins, table
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The report's tables as Markdown."""
+    lines = ["| strategy | trials | success | median time | p95 time | median time, offset >= 5 mm "
+             "| peak force median / max |", "|---|---|---|---|---|---|---|"]
+    for t in summary_table(rows):
+        lines.append(f"| {t['strategy']} | {t['n']} | {t['success_pct']:.1f} % | {t['time_median_s']:.1f} s "
+                     f"| {t['time_p95_s']:.1f} s | {t['time_median_far_s']:.1f} s "
+                     f"| {t['peak_force_median_n']:.1f} / {t['peak_force_max_n']:.1f} N |")
+    bins, table = success_by_offset(rows)
+    lines += ["", "| strategy | " + " | ".join(f"{lo:.1f}-{hi:.1f} r" for lo, hi in bins) + " |",
+              "|---|" + "---|" * len(bins)]
+    for s, line in table.items():
+        lines.append(f"| {s} | " + " | ".join(f"{p:.0f} % (n={n})" if n else "-" for n, p in line) + " |")
+    fails: dict[str, int] = {}
+    for r in rows:
+        if r["success"] is not True:
+            key = f"{r['strategy']}: {str(r['outcome']).split(':')[0]}"
+            fails[key] = fails.get(key, 0) + 1
+    if fails:
+        lines += ["", "| failures | count |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in sorted(fails.items())]
+    return "\n".join(lines)
+
+
+def figures(rows: list[dict[str, Any]]) -> dict[str, Figure]:
+    """success_vs_offset, time_to_insert, peak_force."""
+    strategies = _strategies(rows)
+    figs: dict[str, Figure] = {}
+    bins, table = success_by_offset(rows)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    mids = [0.5 * (lo + hi) for lo, hi in bins]
+    for s in strategies:
+        ax.plot(mids, [p for _, p in table[s]], "o-", color=COLORS.get(s), label=s)
+    ax.set_xlabel("start offset / peg radius")
+    ax.set_ylabel("success [%]")
+    ax.set_ylim(-3, 103)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title("success rate vs start offset")
+    fig.tight_layout()
+    figs["success_vs_offset"] = fig
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for s in strategies:
+        ok = [r for r in rows if r["strategy"] == s and r["success"] is True]
+        ax.scatter([r["offset_mm"] for r in ok], [r["robot_time_s"] for r in ok], s=10,
+                   color=COLORS.get(s), label=f"{s} (n={len(ok)})", alpha=0.7)
+    ax.set_yscale("log")
+    ax.set_xlabel("start offset [mm]")
+    ax.set_ylabel("robot time to insertion [s]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title("time to insert (successful trials)")
+    fig.tight_layout()
+    figs["time_to_insert"] = fig
+    fig, ax = plt.subplots(figsize=(7, 4))
+    data = [[r["peak_force_n"] for r in rows if r["strategy"] == s] for s in strategies]
+    ax.boxplot(data, tick_labels=strategies)
+    ax.set_ylabel("peak force [N]")
+    ax.grid(alpha=0.3)
+    ax.set_title("peak contact force per trial")
+    fig.tight_layout()
+    figs["peak_force"] = fig
+    return figs
+
+
+def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
+                 html_path: str | Path | None = None, title: str = "pegtube campaign") -> str:
+    """Write figures (PNG in ``out_dir``) and/or a self-contained HTML report; returns Markdown."""
+    md = markdown(rows)
+    figs = figures(rows)
+    pngs: dict[str, bytes] = {}
+    for name, fig in figs.items():
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        pngs[name] = buf.getvalue()
+    if out_dir is not None:
+        d = Path(out_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        for name, data in pngs.items():
+            (d / f"{name}.png").write_bytes(data)
+        (d / "report.md").write_text(md + "\n")
+    if html_path is not None:
+        from pegtube.cli import atomic_write_text
+
+        body = [f"<h1>{html.escape(title)}</h1>", _md_tables_to_html(md)]
+        for name, data in pngs.items():
+            body.append(f'<h2>{html.escape(name.replace("_", " "))}</h2><img src="data:image/png;base64,'
+                        f'{base64.b64encode(data).decode()}"/>')
+        atomic_write_text(html_path, "<!doctype html><html><head><meta charset='utf-8'><title>"
+                          f"{html.escape(title)}</title><style>body{{font-family:sans-serif;margin:2em}}"
+                          "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+                          "padding:3px 8px}</style></head><body>" + "\n".join(body) + "</body></html>")
+    return md
+
+
+def _md_tables_to_html(md: str) -> str:
+    out, in_table = [], False
+    for line in md.splitlines():
+        if line.startswith("|") and set(line.replace("|", "").strip()) <= set("-"):
+            continue
+        if line.startswith("|"):
+            cells = [html.escape(c.strip()) for c in line.strip("|").split("|")]
+            if not in_table:
+                out.append("<table><tr>" + "".join(f"<th>{c}</th>" for c in cells) + "</tr>")
+                in_table = True
+            else:
+                out.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+        else:
+            if in_table:
+                out.append("</table>")
+                in_table = False
+    if in_table:
+        out.append("</table>")
+    return "\n".join(out)

@@ -1,0 +1,123 @@
+"""Campaigns end to end: local, on a Dask LocalCluster over TCP, resume after a kill, replay."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pegtube.campaign import CampaignSpec, ResultStore, make_trials
+
+TINY = ["--trials", "2", "--strategies", "depth", "spiral", "--offset-frac", "0.1", "0.35",
+        "--no-progress"]
+
+
+def cli(*args, timeout=600, **kw):
+    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, **kw)
+
+
+def keys(path):
+    return [(r["trial"], r["strategy"]) for r in ResultStore(path).rows()]
+
+
+def test_trials_are_the_same_for_every_strategy_and_deterministic():
+    spec = CampaignSpec(trials=5, seed=3)
+    a, b = make_trials(spec), make_trials(spec)
+    assert a == b and len(a) == 5 * 4
+    for i in range(5):
+        same = [t for t in a if t.trial == i]
+        assert len({(t.seed, t.offset_x_mm, t.offset_y_mm, t.peg_radius_mm) for t in same}) == 1
+    assert max(t.offset_mm / t.peg_radius_mm for t in a) <= 1.2
+
+
+def test_tiny_campaign_locally_then_report(tmp_path):
+    out = tmp_path / "r.csv"
+    proc = cli("campaign", "--out", str(out), "--workers", "2", *TINY)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
+    rows = ResultStore(out).rows()
+    assert all(r["success"] is True for r in rows), [r["outcome"] for r in rows]
+    html = tmp_path / "report.html"
+    rep = cli("report", str(out), "--html", str(html), "--out", str(tmp_path / "fig"))
+    assert rep.returncode == 0, rep.stderr
+    assert "| depth | 2 | 100.0 %" in rep.stdout
+    assert html.read_text().count("data:image/png;base64") == 3
+    assert (tmp_path / "fig" / "success_vs_offset.png").stat().st_size > 10_000
+    # an existing results file is never overwritten by accident
+    again = cli("campaign", "--out", str(out), *TINY)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
+
+
+def test_campaign_on_a_dask_localcluster_over_tcp(tmp_path):
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      scheduler_port=0, dashboard_address=None, silence_logs=40) as cluster:
+        addr = cluster.scheduler_address
+        assert addr.startswith("tcp://127.0.0.1:")
+        out = tmp_path / "d.csv"
+        proc = cli("campaign", "--out", str(out), "--scheduler", addr, *TINY)
+        assert proc.returncode == 0, proc.stderr
+    assert len(keys(out)) == 4 and len(set(keys(out))) == 4
+
+
+def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
+    out = tmp_path / "k.csv"
+    args = ["campaign", "--out", str(out), "--trials", "6", "--strategies", "depth", "--offset-frac",
+            "0.2", "0.6", "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen([sys.executable, "-m", "pegtube.cli", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if out.exists() and len(out.read_text().splitlines()) >= 3:  # header + 2 finished trials
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = out.read_text().splitlines()
+    assert 3 <= len(before) < 7
+    done_before = keys(out)
+    res = cli(*args, "--resume")
+    assert res.returncode == 0, res.stderr
+    after = keys(out)
+    assert sorted(after) == [(i, "depth") for i in range(6)]  # none lost, none twice
+    assert after[: len(done_before)] == done_before  # what was saved stays as it was
+    with open(out, newline="") as fh:
+        assert len(list(csv.reader(fh))) == 7
+
+
+def test_replaying_a_trial_gives_the_same_result(tmp_path):
+    out = tmp_path / "p.csv"
+    assert cli("campaign", "--out", str(out), "--trials", "1", "--strategies", "force", "--offset-frac",
+               "0.5", "--workers", "1", "--no-progress").returncode == 0
+    rep = cli("replay", str(out), "--trial", "0", "--strategy", "force", "--json")
+    assert rep.returncode == 0, rep.stderr
+    data = json.loads(rep.stdout)
+    assert data["replayed"]["robot_time_s"] == data["stored"]["robot_time_s"]
+    assert data["replayed"]["hole_direction_deg"] == pytest.approx(data["stored"]["hole_direction_deg"],
+                                                                   abs=1e-12)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--strategies", "magic"], "unknown ['magic']"),
+    (["--trials", "0"], "trials=0"),
+    (["--offset-frac", "1", "0.5"], "offset_frac=[1.0, 0.5]"),
+    (["--resume"], "does not exist yet"),
+])
+def test_bad_campaign_input_is_one_line_exit_2(tmp_path, args, needle):
+    proc = cli("campaign", "--out", str(tmp_path / "x.csv"), "--no-progress", *args)
+    assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_bad_toml_config(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[campaign]\ntrials = 2\ncolour = 'red'\n")
+    proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"))
+    assert proc.returncode == 2 and "unknown campaign keys ['colour']" in proc.stderr
