@@ -19,7 +19,7 @@ RESULT_COLUMNS = [
 ]
 SPEC_COLUMNS = ["trial", "strategy", "seed", "peg_radius_mm", "inner_radius_mm", "outer_radius_mm",
                 "tube_height_mm", "tilt_deg", "offset_x_mm", "offset_y_mm", "ideal", "friction", "method"]
-COLUMNS = SPEC_COLUMNS + ["offset_mm", "offset_frac"] + RESULT_COLUMNS
+COLUMNS = [*SPEC_COLUMNS, "offset_mm", "offset_frac", *RESULT_COLUMNS]
 
 _SEARCH_PHASES = ("settle", "rotate", "locate", "straighten", "advance", "spiral", "touch")
 

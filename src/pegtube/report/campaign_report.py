@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import itertools
 import html
 import io
 from pathlib import Path
@@ -11,9 +12,9 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
 STRATEGY_ORDER = ("depth", "spiral", "force", "particle")
 COLORS = {"depth": "tab:blue", "spiral": "tab:orange", "force": "tab:green", "particle": "tab:purple"}
@@ -28,7 +29,7 @@ def _bins(rows: list[dict[str, Any]]) -> list[tuple[float, float]]:
     hi = max(float(r["offset_frac"]) for r in rows)
     edges = [0.0, 0.4, 0.8, 1.0, 1.2, 1.6]
     edges = [e for e in edges if e < hi] + [max(hi, 1e-9) + 1e-9]
-    return list(zip(edges[:-1], edges[1:], strict=True))
+    return list(itertools.pairwise(edges))
 
 
 def summary_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -48,7 +49,10 @@ def summary_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def success_by_offset(rows: list[dict[str, Any]]) -> tuple[list[tuple[float, float]], dict[str, list[tuple[int, float]]]]:
+Bands = list[tuple[float, float]]
+
+
+def success_by_offset(rows: list[dict[str, Any]]) -> tuple[Bands, dict[str, list[tuple[int, float]]]]:
     """Per strategy and offset band (fractions of r): (n, success %)."""
     bins = _bins(rows)
     table: dict[str, list[tuple[int, float]]] = {}
