@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import base64
-import itertools
 import html
 import io
+import itertools
 from pathlib import Path
 from typing import Any
 
