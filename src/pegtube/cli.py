@@ -343,6 +343,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from pegtube.report.reproduce import reproduce
+
+    reproduce(args.out, quick=args.quick)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full ``pegtube`` parser with all subcommands."""
     parser = _Parser(prog="pegtube", description=__doc__)
@@ -425,6 +432,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--html", metavar="report.html", help="self-contained HTML report")
     rep.add_argument("--out", metavar="DIR", help="write the figures (PNG) and report.md here")
     rep.set_defaults(func=_cmd_report)
+
+    rr = sub.add_parser("reproduce", help="the paper's figures and numbers, side by side")
+    rr.add_argument("--out", default="reproduce-output", metavar="DIR")
+    rr.add_argument("--quick", action="store_true", help="10 pegs instead of 40 in the peg experiment")
+    rr.set_defaults(func=_cmd_reproduce)
 
     for register in _EXTRA_COMMANDS:
         register(sub)

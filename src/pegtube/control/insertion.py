@@ -199,8 +199,7 @@ class InsertionController:
                               self.cfg.admittance_integral_time_s)
 
     # --- the episode -------------------------------------------------------------------------
-    def run(self) -> EpisodeResult:
-        """One peg: search (unless a hole is remembered) and insert."""
+    def _reset(self) -> EpisodeResult:
         self.res = res = EpisodeResult()
         self._trace: dict[str, list[float]] = {k: [] for k in (
             "time_s", "x_mm", "y_mm", "z_mm", "tilt_deg", "fz_raw_n", "fz_filtered_n", "phase")}
@@ -208,6 +207,43 @@ class InsertionController:
         start = self.robot.read_pose()
         self._start_xy = (start.x_mm, start.y_mm)
         self._last = start
+        return res
+
+    def measure_profile(self) -> EpisodeResult:
+        """Approach, touch down tilted and record one revolution; no localization, no insertion.
+
+        For calibration and for comparing depth and force signals (the paper's Fig. 7).
+        ``success`` is True when a full profile was recorded.
+        """
+        res = self._reset()
+        cfg = self.cfg
+        try:
+            self.begin("approach")
+            p = self.robot.read_pose()
+            lift = self.peg.radius_mm * math.sin(math.radians(cfg.tilt_deg))
+            self.move_to(p.moved(z_mm=max(p.z_mm, cfg.surface_z_mm + cfg.approach_height_mm + lift)))
+            self.move_to(self.robot.read_pose().moved(tilt_deg=cfg.tilt_deg, azimuth_deg=0.0))
+            self.begin("descend")
+            if not self.guarded_descent(tilted=True):
+                raise Abort("the peg entered the hole without touching: no profile to record")
+            self.begin("settle")
+            self.hold_force(0.3)
+            self.rotate_record()
+            res.success, res.outcome = True, "profile recorded"
+        except Abort as exc:
+            res.outcome = str(exc)
+            self.log(f"abort: {exc}")
+            self._retract()
+        finally:
+            self._end_phase()
+            self.robot.stop()
+            res.robot_time_s = self.robot.time_s()
+            res.trace = self._trace
+        return res
+
+    def run(self) -> EpisodeResult:
+        """One peg: search (unless a hole is remembered) and insert."""
+        res = self._reset()
         try:
             if self.known_hole_xy_mm is not None and self._try_known_hole():
                 pass
@@ -230,11 +266,13 @@ class InsertionController:
         cfg, res = self.cfg, self.res
         tilt = self.strategy.search_tilt_deg(cfg)
         res.extra["strategy"] = self.strategy.name
-        z_top = cfg.surface_z_mm + cfg.approach_height_mm
+        # the tilted peg's lowest rim point sits r sin(tilt) below the cap centre
+        z_top = cfg.surface_z_mm + cfg.approach_height_mm + self.peg.radius_mm * math.sin(math.radians(tilt))
         while True:
             self.begin("approach")
             p = self.robot.read_pose()
-            self.move_to(p.moved(z_mm=z_top, tilt_deg=tilt, azimuth_deg=0.0))
+            self.move_to(p.moved(z_mm=max(p.z_mm, z_top)))  # up first, then tilt in the air
+            self.move_to(self.robot.read_pose().moved(z_mm=z_top, tilt_deg=tilt, azimuth_deg=0.0))
             self.begin("descend")
             if not self.guarded_descent(tilted=tilt > 0):
                 res.entered_without_touching = True

@@ -168,6 +168,11 @@ class SimCell:
         g = self.data.xpos[self._gripper]
         return np.array([mm_from_m(v) for v in g])
 
+    @property
+    def position_error_mm(self) -> np.ndarray:
+        """The hidden positioning error now (physical minus believed position) [mm], shape (3,)."""
+        return self._err()
+
     def in_contact(self) -> bool:
         """Whether the peg touches the tube or table now."""
         return bool(self.data.ncon > 0)
