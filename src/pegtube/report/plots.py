@@ -191,8 +191,11 @@ def episode_figure(result: object, exact: DepthProfile | None = None,
         for ph in getattr(res, "phases", []):
             end = ph.end_s if np.isfinite(ph.end_s) else tt[-1]
             ax_t.axvspan(ph.start_s, end, color=_PHASE_COLORS.get(ph.name, "#eeeeee"), alpha=0.5, lw=0)
-            ax_t.text(0.5 * (ph.start_s + end), 1.0, ph.name, transform=ax_t.get_xaxis_transform(),
-                      ha="center", va="bottom", fontsize=7, rotation=0)
+            short = (end - ph.start_s) < 0.15 * (tt[-1] - tt[0] + 1e-9)
+            ax_t.text(0.5 * (ph.start_s + end), 0.98 if short else 1.0, ph.name,
+                      transform=ax_t.get_xaxis_transform(), ha="center",
+                      va="top" if short else "bottom", fontsize=6 if short else 7,
+                      rotation=90 if short else 0)
         ax_t.legend(loc="upper left", fontsize=8)
         ax_z.legend(loc="upper right", fontsize=8)
         ax_t.grid(alpha=0.3)
