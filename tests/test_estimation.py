@@ -129,3 +129,30 @@ def test_paper_sensitivity_claims_recomputed():
     assert d[i_h] - d[i_o] == pytest.approx(0.507, abs=0.002)
     step = next(k for k in range(1, a.size) if d[(i_h + k) % a.size] > d[i_h] + 0.1) * 0.01
     assert step == pytest.approx(5.9, abs=0.1)
+
+
+@pytest.mark.parametrize("method,lo,hi,trials,target", [
+    ("argmin", 0.0, 0.6, 40, 0.95),   # the paper's method works inside its safe offset ...
+    ("cusp", 0.0, 1.0, 40, 0.95),     # ... the shape classifier up to the radius ...
+    ("fit", 0.5, 1.3, 40, 0.99),      # ... the model fit beyond it ...
+    ("particle", 0.5, 1.0, 8, 0.75),  # ... and the slow baseline of ref. [3]
+])
+def test_each_method_on_the_paper_geometry(method, lo, hi, trials, target):
+    """Share of trials whose direction leads to insertion, with direction and position errors."""
+    rng = np.random.default_rng([13, int(hi * 10)])
+    ok, dir_err, pos_err = 0, [], []
+    for _ in range(trials):
+        d = rng.uniform(lo, hi) * PEG.radius_mm
+        ph = rng.uniform(0, 2 * np.pi)
+        s = pt.synthetic_profile(PEG, TUBE, TILT, (d * np.cos(ph), d * np.sin(ph)), rng)
+        e = pt.locate(s.alpha_deg, s.depth_mm, PEG, TUBE, TILT, method, rng=rng)
+        good = _direction_success(e, s.true_offset_mm, TUBE.inner_radius_mm - PEG.radius_mm)
+        ok += good
+        if e:
+            dir_err.append(abs(angle_diff_deg(e.hole_direction_deg, pt.hole_direction_deg(s.true_offset_mm))))
+            if e.offset_mm is not None:
+                pos_err.append(np.hypot(*(np.array(e.offset_mm) - s.true_offset_mm)))
+    assert ok / trials >= target
+    assert np.median(dir_err) < {"argmin": 1.5, "cusp": 0.6, "fit": 0.2, "particle": 2.0}[method]
+    if method in ("fit", "particle"):
+        assert np.median(pos_err) < {"fit": 0.05, "particle": 0.4}[method]

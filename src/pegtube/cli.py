@@ -10,11 +10,11 @@ import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from pegtube._io import atomic_write_text
 from pegtube.errors import PegtubeError
 
 EXIT_USAGE = 2
@@ -36,21 +36,6 @@ def _finite(text: str) -> float:
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return v
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write a file so that a crash never leaves a half-written or emptied file behind."""
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
 
 
 def _add_parts(p: argparse.ArgumentParser, tilt: bool = True) -> None:

@@ -146,7 +146,7 @@ class EpisodeResult:
 
     def save(self, path: str | Path) -> Path:
         """Write as JSON (atomically)."""
-        from pegtube.cli import atomic_write_text
+        from pegtube._io import atomic_write_text
 
         return atomic_write_text(path, json.dumps(self.to_dict()))
 

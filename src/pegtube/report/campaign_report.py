@@ -149,7 +149,7 @@ def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
             (d / f"{name}.png").write_bytes(data)
         (d / "report.md").write_text(md + "\n")
     if html_path is not None:
-        from pegtube.cli import atomic_write_text
+        from pegtube._io import atomic_write_text
 
         body = [f"<h1>{html.escape(title)}</h1>", _md_tables_to_html(md)]
         for name, data in pngs.items():

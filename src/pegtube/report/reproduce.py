@@ -243,7 +243,7 @@ def reproduce(out_dir: str | Path, quick: bool = False,
     for name, fn in steps:
         log(f"reproducing {name} ...")
         parts.append(fn())
-    from pegtube.cli import atomic_write_text
+    from pegtube._io import atomic_write_text
 
     path = atomic_write_text(out / "reproduce.md", "\n".join(parts))
     log(f"written {path}")

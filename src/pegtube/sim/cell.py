@@ -169,6 +169,11 @@ class SimCell:
         return np.array([mm_from_m(v) for v in g])
 
     @property
+    def start_error_mm(self) -> np.ndarray:
+        """The fixed part of the hidden positioning error (the drift starts at zero) [mm]."""
+        return np.asarray(self._err_fixed, dtype=float)
+
+    @property
     def position_error_mm(self) -> np.ndarray:
         """The hidden positioning error now (physical minus believed position) [mm], shape (3,)."""
         return self._err()

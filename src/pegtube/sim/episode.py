@@ -45,7 +45,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         robot.close()
     true = sim.true_tcp_mm()
     # truth at the start: the realised start position (commanded offset + hidden error)
-    real = np.array(start[:2]) + sim._err_fixed[:2]  # the fixed part; the drift is small
+    real = np.array(start[:2]) + sim.start_error_mm[:2]  # where the peg really started
     res.true_offset_mm = [float(real[0]), float(real[1])]
     res.true_hole_direction_deg = float(hole_direction_deg(real))
     res.extra.update({
