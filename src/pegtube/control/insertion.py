@@ -318,10 +318,12 @@ class InsertionController:
         cfg = self.cfg
         p = self.robot.read_pose()
         z = p.z_mm
-        # a tilted peg rests on the face at r sin(theta); well below that, it is in the hole
-        floor = cfg.surface_z_mm - cfg.drop_depth_mm - 1.0
+        # the peg is in the hole only when all of its cap is below the surface: for a tilted peg
+        # the cap's high side sits r sin(theta) above its centre (its low side dips in far sooner,
+        # while the high side may still hang over the face)
+        floor = cfg.surface_z_mm - cfg.drop_depth_mm - 0.5
         if tilted:
-            floor += self.peg.radius_mm * math.sin(math.radians(cfg.tilt_deg))
+            floor -= self.peg.radius_mm * math.sin(math.radians(cfg.tilt_deg))
         dz = cfg.descent_speed_mm_s * self.robot.period_s
         budget = (p.z_mm - floor) / cfg.descent_speed_mm_s
         t_end = self.robot.time_s() + cfg.timeout_factor * budget + 2.0
