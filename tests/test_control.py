@@ -62,8 +62,11 @@ def test_remembered_hole_is_used_for_the_next_peg_and_rechecked_with_a_guarded_m
 
 
 def test_peg_that_enters_without_touching_is_released_without_search():
-    robot = FakeRobot(PEG, TUBE, (0.05, 0.0, 3.0))
-    _, res = run(robot)
+    # a loose tube: the tilted peg's whole cap gets below the surface before its side touches
+    # (in the paper's 0.28 mm tube a 7.5 deg peg always touches the edge first)
+    loose = pt.Tube(10.5, 13.5)
+    robot = FakeRobot(PEG, loose, (0.05, 0.0, 3.0))
+    res = InsertionController(robot, PEG, loose, CFG).run()
     assert res.success and res.entered_without_touching and res.searches == 0
     assert "rotate" not in [p.name for p in res.phases]
 
