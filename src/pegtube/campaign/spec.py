@@ -14,6 +14,8 @@ import numpy as np
 from pegtube.control.strategies import STRATEGIES
 from pegtube.errors import PegtubeError
 
+_RANGES = ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac")
+
 
 @dataclass(frozen=True)
 class CampaignSpec:
@@ -41,15 +43,20 @@ class CampaignSpec:
     trials: int = 50
     seed: int = 0
     strategies: tuple[str, ...] = ("depth", "spiral", "force", "particle")
-    peg_radius_mm: tuple[float, float] = (9.0, 9.0)
-    clearance_mm: tuple[float, float] = (0.10, 0.10)
+    peg_radius_mm: float | tuple[float, float] = (9.0, 9.0)
+    clearance_mm: float | tuple[float, float] = (0.10, 0.10)
     wall_mm: float = 3.0
     tube_height_mm: float = 40.0
-    tilt_deg: tuple[float, float] = (7.5, 7.5)
-    offset_frac: tuple[float, float] = (0.0, 1.2)
+    tilt_deg: float | tuple[float, float] = (7.5, 7.5)
+    offset_frac: float | tuple[float, float] = (0.0, 1.2)
     ideal: bool = False
     friction: float = 0.3
     method: str = "auto"
+
+    def range_of(self, name: str) -> tuple[float, float]:
+        """A range field as (low, high) (construction widened single values)."""
+        v = getattr(self, name)
+        return (float(v[0]), float(v[1]))
 
     def __post_init__(self) -> None:
         if not (isinstance(self.trials, int) and self.trials > 0):
@@ -58,14 +65,22 @@ class CampaignSpec:
         if bad or not self.strategies:
             raise PegtubeError(f"strategies={list(self.strategies)!r}: unknown {bad}; allowed: "
                                f"{', '.join(STRATEGIES)}")
-        for name in ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac"):
+        for name in _RANGES:
+            v = getattr(self, name)
+            if isinstance(v, int | float):  # a single value fixes the parameter
+                object.__setattr__(self, name, (float(v), float(v)))
+            elif not (isinstance(v, list | tuple) and len(v) == 2):
+                raise PegtubeError(f"{name}={v!r}: a number or a [low, high] pair is required")
+            else:
+                object.__setattr__(self, name, (float(v[0]), float(v[1])))
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
                 raise PegtubeError(f"{name}=[{lo}, {hi}] is invalid; allowed: finite 0 <= low <= high")
-        if self.peg_radius_mm[0] <= 0 or self.clearance_mm[0] <= 0:
+        if self.range_of("peg_radius_mm")[0] <= 0 or self.range_of("clearance_mm")[0] <= 0:
             raise PegtubeError("peg_radius_mm and clearance_mm must be > 0")
-        if not (0 < self.tilt_deg[0] and self.tilt_deg[1] < 45):
-            raise PegtubeError(f"tilt_deg={list(self.tilt_deg)}: allowed 0 < tilt < 45")
+        tilt = self.range_of("tilt_deg")
+        if not (0 < tilt[0] and tilt[1] < 45):
+            raise PegtubeError(f"tilt_deg={list(tilt)}: allowed 0 < tilt < 45")
         if not (self.wall_mm > 0 and self.tube_height_mm > 0 and self.friction >= 0):
             raise PegtubeError("wall_mm and tube_height_mm must be > 0, friction >= 0")
 
@@ -78,15 +93,8 @@ class CampaignSpec:
             raise PegtubeError(f"unknown campaign keys {sorted(unknown)}; allowed: {sorted(known)}")
         kw: dict[str, Any] = {}
         for k, v in data.items():
-            if k in ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac"):
-                if isinstance(v, list | tuple) and len(v) == 1:
-                    v = v[0]
-                if isinstance(v, int | float):
-                    v = (float(v), float(v))
-                elif isinstance(v, list | tuple) and len(v) == 2:
-                    v = (float(v[0]), float(v[1]))
-                else:
-                    raise PegtubeError(f"{k}={v!r}: a number or a [low, high] pair is required")
+            if k in _RANGES and isinstance(v, list | tuple) and len(v) == 1:
+                v = v[0]
             elif k == "strategies":
                 v = tuple(v) if isinstance(v, list | tuple) else (v,)
             kw[k] = v
@@ -140,10 +148,10 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
     out: list[TrialSpec] = []
     for i in range(spec.trials):
         rng = np.random.default_rng([spec.seed, i])
-        r = float(rng.uniform(*spec.peg_radius_mm))
-        c = float(rng.uniform(*spec.clearance_mm))
-        tilt = float(rng.uniform(*spec.tilt_deg))
-        d = float(rng.uniform(*spec.offset_frac)) * r
+        r = float(rng.uniform(*spec.range_of("peg_radius_mm")))
+        c = float(rng.uniform(*spec.range_of("clearance_mm")))
+        tilt = float(rng.uniform(*spec.range_of("tilt_deg")))
+        d = float(rng.uniform(*spec.range_of("offset_frac"))) * r
         ph = float(rng.uniform(0.0, 2 * math.pi))
         seed = int(rng.integers(0, 2**31 - 1))
         for s in spec.strategies:

@@ -215,9 +215,8 @@ class InsertionController:
         For calibration and for comparing depth and force signals (the paper's Fig. 7).
         ``success`` is True when a full profile was recorded.
         """
-        res = self._reset()
-        cfg = self.cfg
-        try:
+        def body() -> str:
+            cfg = self.cfg
             self.begin("approach")
             p = self.robot.read_pose()
             lift = self.peg.radius_mm * math.sin(math.radians(cfg.tilt_deg))
@@ -229,28 +228,27 @@ class InsertionController:
             self.begin("settle")
             self.hold_force(0.3)
             self.rotate_record()
-            res.success, res.outcome = True, "profile recorded"
-        except Abort as exc:
-            res.outcome = str(exc)
-            self.log(f"abort: {exc}")
-            self._retract()
-        finally:
-            self._end_phase()
-            self.robot.stop()
-            res.robot_time_s = self.robot.time_s()
-            res.trace = self._trace
-        return res
+            return "profile recorded"
+
+        return self._episode(body)
 
     def run(self) -> EpisodeResult:
         """One peg: search (unless a hole is remembered) and insert."""
-        res = self._reset()
-        try:
-            if self.known_hole_xy_mm is not None and self._try_known_hole():
-                pass
+        def body() -> str:
+            if self.known_hole_xy_mm is not None:
+                self._try_known_hole()
             else:
                 self._search_and_insert()
+            return "inserted"
+
+        return self._episode(body)
+
+    def _episode(self, body: Callable[[], str]) -> EpisodeResult:
+        """Run ``body`` as one episode: an Abort retracts and becomes the outcome."""
+        res = self._reset()
+        try:
+            res.outcome = body()
             res.success = True
-            res.outcome = "inserted"
         except Abort as exc:
             res.outcome = str(exc)
             self.log(f"abort: {exc}")
@@ -292,8 +290,8 @@ class InsertionController:
         self.begin("insert")
         self.insert()
 
-    def _try_known_hole(self) -> bool:
-        """Guarded move to the remembered hole; False (search instead) if it hits the surface."""
+    def _try_known_hole(self) -> None:
+        """Guarded move to the remembered hole, and insert; search instead if it hits the surface."""
         cfg = self.cfg
         assert self.known_hole_xy_mm is not None
         hx, hy = self.known_hole_xy_mm
@@ -306,11 +304,10 @@ class InsertionController:
             self.log("the guarded move hit the tube surface: the remembered hole is wrong, searching")
             self.known_hole_xy_mm = None
             self._search_and_insert()
-            return True
+            return
         self.res.used_known_hole = True
         self.begin("insert")
         self.insert()
-        return True
 
     # --- phases ------------------------------------------------------------------------------
     def guarded_descent(self, tilted: bool) -> bool:

@@ -20,39 +20,30 @@ from pegtube.estimation.estimate import HoleEstimate, angle_diff_deg, wrap_deg
 from pegtube.estimation.minima import candidate_minima, fit_kink
 from pegtube.estimation.profile_data import CleanProfile
 from pegtube.geometry import Peg, Tube
-from pegtube.geometry import _kernels as K
+from pegtube.geometry.profile import depth_flat
 
 MODEL_FLOOR_MM = 0.003  # model/simulation mismatch assumed on top of the measured noise
 ALTERNATIVE_DEG = 60.0  # hypotheses further apart than this are "different holes"
 
 
 class _Model:
-    """Exact depth at the measured angles for a given offset, without per-call validation."""
+    """Exact depth at the measured angles for given offsets, without per-call validation."""
 
     def __init__(self, peg: Peg, tube: Tube, tilt_deg: float, alpha_deg: NDArray[np.float64]):
+        self.peg, self.tube = peg, tube
         self.alpha = np.deg2rad(alpha_deg)
         self.theta = math.radians(tilt_deg)
-        self.r, self.r1, self.r2, self.h = (peg.radius_mm, tube.inner_radius_mm,
-                                            tube.outer_radius_mm, tube.height_mm)
-        self._out = np.empty(self.alpha.size)
-        self._code = np.empty(self.alpha.size, dtype=np.int8)
 
     def __call__(self, cx: float, cy: float) -> NDArray[np.float64]:
         n = self.alpha.size
-        K.exact_depth_many(np.full(n, cx), np.full(n, cy), self.alpha, self.theta, self.r, self.r1,
-                           self.r2, self.h, self._out, self._code)
-        return self._out.copy()
+        return depth_flat(self.peg, self.tube, self.theta, np.full(n, cx), np.full(n, cy), self.alpha)[0]
 
     def many(self, offsets: NDArray[np.float64]) -> NDArray[np.float64]:
         """Profiles for k offsets at once, shape (k, n)."""
         k, n = offsets.shape[0], self.alpha.size
-        cx = np.repeat(offsets[:, 0], n)
-        cy = np.repeat(offsets[:, 1], n)
-        al = np.tile(self.alpha, k)
-        out = np.empty(k * n)
-        code = np.empty(k * n, dtype=np.int8)
-        K.exact_depth_many(cx, cy, al, self.theta, self.r, self.r1, self.r2, self.h, out, code)
-        return out.reshape(k, n)
+        d = depth_flat(self.peg, self.tube, self.theta, np.repeat(offsets[:, 0], n),
+                       np.repeat(offsets[:, 1], n), np.tile(self.alpha, k))[0]
+        return d.reshape(k, n)
 
 
 def _soft_l1(r: NDArray[np.float64], s: float) -> float:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from pegtube.estimation.estimate import HoleEstimate, wrap_deg
 from pegtube.estimation.profile_data import CleanProfile
 from pegtube.geometry import Peg, Tube
-from pegtube.geometry import _kernels as K
+from pegtube.geometry.profile import depth_flat
 
 OUTLIER_WEIGHT = 1e-3  # mixture weight of a uniform outlier density over 2 mm
 SPREAD_GAIN = 0.15  # depth change per mm of offset error, roughly tan(tilt): widens the likelihood
@@ -26,13 +26,11 @@ SPREAD_GAIN = 0.15  # depth change per mm of offset error, roughly tan(tilt): wi
 
 def _depths(particles: NDArray[np.float64], alpha_rad: NDArray[np.float64], theta: float,
             peg: Peg, tube: Tube) -> NDArray[np.float64]:
+    """Predicted depths, shape (particles, samples): the depth map at the particles, plus bias."""
     k, n = particles.shape[0], alpha_rad.size
-    out = np.empty(k * n)
-    code = np.empty(k * n, dtype=np.int8)
-    K.exact_depth_many(np.repeat(particles[:, 0], n), np.repeat(particles[:, 1], n),
-                       np.tile(alpha_rad, k), theta, peg.radius_mm, tube.inner_radius_mm,
-                       tube.outer_radius_mm, tube.height_mm, out, code)
-    return out.reshape(k, n) + particles[:, 2:3]
+    d = depth_flat(peg, tube, theta, np.repeat(particles[:, 0], n), np.repeat(particles[:, 1], n),
+                   np.tile(alpha_rad, k))[0]
+    return d.reshape(k, n) + particles[:, 2:3]
 
 
 def locate_particle(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,

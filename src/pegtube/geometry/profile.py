@@ -149,14 +149,7 @@ def depth_profile(
     cx = np.broadcast_to(off[..., 0, None], shape).ravel()
     cy = np.broadcast_to(off[..., 1, None], shape).ravel()
     al = np.broadcast_to(np.deg2rad(alpha), shape).ravel()
-    depth = np.empty(cx.size)
-    code = np.empty(cx.size, dtype=np.int8)
-    theta = float(np.deg2rad(tilt))
-    r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm
-    if model == "exact":
-        K.exact_depth_many(cx, cy, al, theta, r, r1, r2, tube.height_mm, depth, code)
-    else:
-        K.paper_depth_many(cx, cy, al, theta, r, r1, r2, depth, code)
+    depth, code = depth_flat(peg, tube, float(np.deg2rad(tilt)), cx, cy, al, model)
     return DepthProfile(alpha, depth.reshape(shape), code.reshape(shape), model)
 
 
@@ -186,15 +179,26 @@ def depth_at(
     cx = np.ascontiguousarray(np.broadcast_to(off[..., 0], shape)).ravel()
     cy = np.ascontiguousarray(np.broadcast_to(off[..., 1], shape)).ravel()
     al = np.ascontiguousarray(np.broadcast_to(np.deg2rad(alpha), shape)).ravel()
-    depth = np.empty(cx.size)
-    code = np.empty(cx.size, dtype=np.int8)
-    theta = float(np.deg2rad(tilt))
+    depth, code = depth_flat(peg, tube, float(np.deg2rad(tilt)), cx, cy, al, model)
+    return depth.reshape(shape), code.reshape(shape)
+
+
+def depth_flat(peg: Peg, tube: Tube, tilt_rad: float, cx_mm: NDArray[np.float64],
+               cy_mm: NDArray[np.float64], alpha_rad: NDArray[np.float64],
+               model: str = "exact") -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+    """The unvalidated fast path: 1-D float arrays of equal length in, (depth_mm, code) out.
+
+    For inner loops (fits, filters) that have validated their inputs once. The angles are in
+    radians here.
+    """
+    depth = np.empty(cx_mm.size)
+    code = np.empty(cx_mm.size, dtype=np.int8)
     r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm
     if model == "exact":
-        K.exact_depth_many(cx, cy, al, theta, r, r1, r2, tube.height_mm, depth, code)
+        K.exact_depth_many(cx_mm, cy_mm, alpha_rad, tilt_rad, r, r1, r2, tube.height_mm, depth, code)
     else:
-        K.paper_depth_many(cx, cy, al, theta, r, r1, r2, depth, code)
-    return depth.reshape(shape), code.reshape(shape)
+        K.paper_depth_many(cx_mm, cy_mm, alpha_rad, tilt_rad, r, r1, r2, depth, code)
+    return depth, code
 
 
 def hole_direction_deg(offset_mm: ArrayLike) -> NDArray[np.float64] | float:

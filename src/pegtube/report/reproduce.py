@@ -190,9 +190,10 @@ def forty_pegs(out: Path, n: int = 40,
             f"**{100 * np.mean(res['argmin']):.0f} %**. Median robot time per successful peg with\n"
             f"`auto`: {np.median(times):.1f} s. The exact safe offset here is {so.exact_mm:.2f} mm\n"
             f"(eq. 20: {so.paper_mm:.2f} mm). About {100 * (1 - (so.exact_mm / 9.0) ** 2):.0f} % of a\n"
-            "uniform disc of radius 9 mm lies beyond it, where argmin picks the wrong minimum, and a\n"
-            "0.10 mm clearance leaves argmin little room for direction error. The paper's\n"
-            "95 % suggests its placement errors were mostly inside the safe offset.\n")
+            "uniform disc of radius 9 mm lies beyond it, where argmin can pick the wrong minimum, and\n"
+            "the 0.10 mm clearance leaves argmin little room for direction error anywhere. The paper's\n"
+            "algorithm as written lands near the paper's own 95 %. The exact-model fit behind `auto`\n"
+            "removes the failures that remain.\n")
 
 
 def cycle_time(out: Path) -> str:
