@@ -136,8 +136,8 @@ def depth_profile(
     Example:
         >>> import pegtube as pt
         >>> p = pt.depth_profile(pt.Peg(9.42), pt.Tube(9.70, 12.65), 7.5, (-7.53, -7.2))
-        >>> p.depth_mm.shape, p.contact[0]
-        ((720,), 'rim-face')
+        >>> p.depth_mm.shape, str(p.contact[0])
+        ((720,), 'rim-inner-edge')
     """
     check_fit(peg, tube)
     tilt = check_tilt(tilt_deg)
