@@ -78,7 +78,7 @@ class _Observed:
         if self._video is not None:
             import mujoco
 
-            self._renderer = mujoco.Renderer(sim.model, height=420, width=560)
+            self._renderer = mujoco.Renderer(sim.model, height=432, width=576)  # multiples of 16 for H.264
             self._cam = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
 
     def __getattr__(self, name: str) -> Any:  # the Robot protocol and the rest: pass through
