@@ -286,7 +286,8 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     over = {"trials": args.trials, "seed": args.seed, "strategies": args.strategies,
             "peg_radius_mm": args.peg_radius, "clearance_mm": args.clearance, "wall_mm": args.wall,
             "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "friction": args.friction,
-            "method": args.method}
+            "method": args.method, "force_noise_n": args.force_noise,
+            "repeatability_mm": args.repeatability}
     base.update({k: v for k, v in over.items() if v is not None})
     if args.ideal:
         base["ideal"] = True
@@ -397,6 +398,10 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--offset-frac", type=_finite, nargs="+", metavar="F",
                     help="start offset / peg radius: value or LOW HIGH (default 0 1.2)")
     cp.add_argument("--friction", type=_finite)
+    cp.add_argument("--force-noise", type=_finite, nargs="+", metavar="N",
+                    help="F/T noise, 1 sigma [N]: value or LOW HIGH (default 0.05)")
+    cp.add_argument("--repeatability", type=_finite, nargs="+", metavar="MM",
+                    help="robot repeatability [mm]: value or LOW HIGH (default 0.1)")
     cp.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"))
     cp.add_argument("--ideal", action="store_true", help="imperfections off (friction stays)")
     cp.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler (default: local)")

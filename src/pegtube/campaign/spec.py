@@ -14,7 +14,8 @@ import numpy as np
 from pegtube.control.strategies import STRATEGIES
 from pegtube.errors import PegtubeError
 
-_RANGES = ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac")
+_RANGES = ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac", "force_noise_n",
+           "repeatability_mm")
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,8 @@ class CampaignSpec:
         offset_frac: start offset distance as a fraction of r, drawn in this range (random
             direction).
         ideal: switch off the imperfections (friction stays).
+        force_noise_n: F/T noise, 1 sigma (range allowed; the paper's +-0.15 N is 0.05).
+        repeatability_mm: robot repeatability (range allowed; the paper's 0.1).
         friction: peg-tube friction coefficient.
         method: localization method of the depth strategy.
     """
@@ -50,6 +53,8 @@ class CampaignSpec:
     tilt_deg: float | tuple[float, float] = (7.5, 7.5)
     offset_frac: float | tuple[float, float] = (0.0, 1.2)
     ideal: bool = False
+    force_noise_n: float | tuple[float, float] = (0.05, 0.05)
+    repeatability_mm: float | tuple[float, float] = (0.1, 0.1)
     friction: float = 0.3
     method: str = "auto"
 
@@ -132,6 +137,8 @@ class TrialSpec:
     ideal: bool
     friction: float
     method: str = "auto"
+    force_noise_n: float = 0.05
+    repeatability_mm: float = 0.1
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -154,8 +161,10 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
         d = float(rng.uniform(*spec.range_of("offset_frac"))) * r
         ph = float(rng.uniform(0.0, 2 * math.pi))
         seed = int(rng.integers(0, 2**31 - 1))
+        noise = float(rng.uniform(*spec.range_of("force_noise_n")))
+        repeat = float(rng.uniform(*spec.range_of("repeatability_mm")))
         for s in spec.strategies:
             out.append(TrialSpec(i, s, seed, r, r + c, r + c + spec.wall_mm, spec.tube_height_mm, tilt,
                                  d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
-                                 spec.method))
+                                 spec.method, noise, repeat))
     return out

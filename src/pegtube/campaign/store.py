@@ -60,9 +60,14 @@ class ResultStore:
             raise PegtubeError(f"{self.path} already exists; use --resume to continue it or give a "
                                "new results file (nothing was changed)")
         if resume and self.path.exists():
-            if sp.exists() and json.loads(sp.read_text()) != json.loads(spec.to_json()):
+            if sp.exists() and CampaignSpec.from_mapping(json.loads(sp.read_text())) != spec:
                 raise PegtubeError(f"{self.path} was made by a different campaign spec ({sp}); "
                                    "resume with the same config or start a new results file")
+            with open(self.path, newline="") as fh:
+                header = next(csv.reader(fh), [])
+            if header != COLUMNS:
+                raise PegtubeError(f"{self.path} line 1: its columns differ from this pegtube's; "
+                                   "start a new results file to continue with this version")
             self._drop_partial_tail()
             return {(int(r["trial"]), str(r["strategy"])) for r in self.rows()}
         self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 from pegtube.campaign.spec import TrialSpec
@@ -18,7 +18,8 @@ RESULT_COLUMNS = [
     "entered_without_touching", "search_time_s", "insert_time_s", "wall_s",
 ]
 SPEC_COLUMNS = ["trial", "strategy", "seed", "peg_radius_mm", "inner_radius_mm", "outer_radius_mm",
-                "tube_height_mm", "tilt_deg", "offset_x_mm", "offset_y_mm", "ideal", "friction", "method"]
+                "tube_height_mm", "tilt_deg", "offset_x_mm", "offset_y_mm", "ideal", "friction", "method",
+                "force_noise_n", "repeatability_mm"]
 COLUMNS = [*SPEC_COLUMNS, "offset_mm", "offset_frac", *RESULT_COLUMNS]
 
 _SEARCH_PHASES = ("settle", "rotate", "locate", "straighten", "advance", "spiral", "touch")
@@ -35,11 +36,12 @@ def strategy_for(t: TrialSpec) -> Any:
 
 def run_trial(t: TrialSpec) -> dict[str, Any]:
     """Simulate one episode and flatten what matters into a result row."""
-    from pegtube.sim import CellConfig
+    from pegtube.sim import CellConfig, Imperfections
     from pegtube.sim.episode import run_episode
 
     t0 = time.perf_counter()
-    cell = CellConfig(friction=t.friction)
+    cell = CellConfig(friction=t.friction, imperfections=replace(
+        Imperfections(), force_noise_n=t.force_noise_n, repeatability_mm=t.repeatability_mm))
     if t.ideal:
         cell = cell.ideal()
     res = run_episode(Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm),
