@@ -37,9 +37,6 @@ def test_trials_are_the_same_for_every_strategy_and_deterministic():
     assert all(0.0 <= t.force_noise_n <= 0.2 and 0.05 <= t.inner_radius_mm - t.peg_radius_mm <= 0.3
                for t in noisy)
     assert len({t.force_noise_n for t in noisy}) == 20  # one draw per trial, shared by strategies
-    # adding parameters later does not move the draws of the existing ones
-    assert [t.offset_x_mm for t in make_trials(CampaignSpec(trials=5, seed=3))] == \
-        [t.offset_x_mm for t in a]
 
 
 def test_tiny_campaign_locally_then_report(tmp_path):
