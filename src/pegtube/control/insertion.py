@@ -216,12 +216,7 @@ class InsertionController:
         ``success`` is True when a full profile was recorded.
         """
         def body() -> str:
-            cfg = self.cfg
-            self.begin("approach")
-            p = self.robot.read_pose()
-            lift = self.peg.radius_mm * math.sin(math.radians(cfg.tilt_deg))
-            self.move_to(p.moved(z_mm=max(p.z_mm, cfg.surface_z_mm + cfg.approach_height_mm + lift)))
-            self.move_to(self.robot.read_pose().moved(tilt_deg=cfg.tilt_deg, azimuth_deg=0.0))
+            self.approach(self.cfg.tilt_deg)
             self.begin("descend")
             if not self.guarded_descent(tilted=True):
                 raise Abort("the peg entered the hole without touching: no profile to record")
@@ -264,13 +259,8 @@ class InsertionController:
         cfg, res = self.cfg, self.res
         tilt = self.strategy.search_tilt_deg(cfg)
         res.extra["strategy"] = self.strategy.name
-        # the tilted peg's lowest rim point sits r sin(tilt) below the cap centre
-        z_top = cfg.surface_z_mm + cfg.approach_height_mm + self.peg.radius_mm * math.sin(math.radians(tilt))
         while True:
-            self.begin("approach")
-            p = self.robot.read_pose()
-            self.move_to(p.moved(z_mm=max(p.z_mm, z_top)))  # up first, then tilt in the air
-            self.move_to(self.robot.read_pose().moved(z_mm=z_top, tilt_deg=tilt, azimuth_deg=0.0))
+            self.approach(tilt)
             self.begin("descend")
             if not self.guarded_descent(tilted=tilt > 0):
                 res.entered_without_touching = True
@@ -310,6 +300,17 @@ class InsertionController:
         self.insert()
 
     # --- phases ------------------------------------------------------------------------------
+    def approach(self, tilt_deg: float) -> None:
+        """Up to the approach height above the surface, then tilt in the air (azimuth 0)."""
+        cfg = self.cfg
+        self.begin("approach")
+        # the tilted peg's lowest rim point sits r sin(tilt) below the cap centre
+        z_top = (cfg.surface_z_mm + cfg.approach_height_mm
+                 + self.peg.radius_mm * math.sin(math.radians(tilt_deg)))
+        p = self.robot.read_pose()
+        self.move_to(p.moved(z_mm=max(p.z_mm, z_top)))
+        self.move_to(self.robot.read_pose().moved(z_mm=z_top, tilt_deg=tilt_deg, azimuth_deg=0.0))
+
     def guarded_descent(self, tilted: bool) -> bool:
         """Lower until Fz >= touch force (True) or until the peg is clearly inside the hole (False)."""
         cfg = self.cfg
