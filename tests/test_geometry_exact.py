@@ -121,3 +121,20 @@ def test_paper_fig5_case_two_minima_and_hole_direction():
     assert abs((deep - hole + 180) % 360 - 180) > 170
     assert abs((second - hole + 180) % 360 - 180) < 0.2
     assert p.contact[mins[1]] == "rim-inner-edge"
+
+
+def test_near_critical_offsets_tiny_tilts_and_tight_clearances_match_brute_force():
+    """Offsets near the radii where the contact state changes; tilts near 0; 10 um clearances."""
+    rng = np.random.default_rng(4242)
+    for _ in range(200):
+        r = rng.uniform(2, 50)
+        r1 = r + rng.choice([0.01, rng.uniform(0.01, 0.05), rng.uniform(0.01, 3)])
+        r2 = r1 + rng.uniform(0.5, 15)
+        th = np.deg2rad(rng.choice([rng.uniform(1e-4, 0.5), rng.uniform(25, 30), rng.uniform(0, 30)]))
+        base = rng.choice([r1 - r, r1 + r * np.cos(th), r2 - r * np.cos(th), r2 + r, 0.0])
+        d = abs(base + rng.normal(0, 0.05))
+        ph = rng.uniform(0, 2 * np.pi)
+        a = rng.choice([ph, ph + np.pi, rng.uniform(0, 2 * np.pi)])
+        cx, cy = d * np.cos(ph), d * np.sin(ph)
+        got, _ = K.exact_depth(cx, cy, a, th, r, r1, r2, 40.0)
+        assert abs(got - brute_depth(cx, cy, a, th, r, r1, r2, 40.0)) < 1e-6, (r, r1, r2, th, cx, cy, a)
