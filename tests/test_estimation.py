@@ -156,3 +156,41 @@ def test_each_method_on_the_paper_geometry(method, lo, hi, trials, target):
     assert np.median(dir_err) < {"argmin": 1.5, "cusp": 0.6, "fit": 0.2, "particle": 2.0}[method]
     if method in ("fit", "particle"):
         assert np.median(pos_err) < {"fit": 0.05, "particle": 0.4}[method]
+
+
+def test_tilt_in_tube_frame_geometry():
+    from pegtube.geometry.profile import tilt_in_tube_frame
+
+    a = np.deg2rad(np.array([0.0, 90.0, 180.0, 270.0]))
+    th, az = tilt_in_tube_frame(np.deg2rad(7.5), a, 0.0, 0.0)
+    np.testing.assert_allclose(np.rad2deg(th), 7.5)
+    np.testing.assert_allclose(np.rad2deg(az) % 360, [0, 90, 180, 270], atol=1e-9)
+    # the tube leans toward +x by 0.5 deg: a peg leaning +x is 0.5 deg less tilted relative to it
+    th, az = tilt_in_tube_frame(np.deg2rad(7.5), a, np.deg2rad(0.5), 0.0)
+    np.testing.assert_allclose(np.rad2deg(th[[0, 2]]), [7.0, 8.0], atol=1e-9)
+    np.testing.assert_allclose(np.rad2deg(th[[1, 3]]), np.rad2deg(np.arccos(np.cos(np.deg2rad(7.5))
+                                                                             * np.cos(np.deg2rad(0.5)))),
+                               atol=1e-9)
+
+
+def test_fitting_the_tube_tilt_removes_the_offset_bias_of_a_tilted_tube():
+    """MuJoCo ground truth: a tube tilted 0.5 deg biases the 3-parameter fit; the 5-parameter one not."""
+    from dataclasses import replace
+
+    from pegtube.control import InsertionController
+    from pegtube.sim import CellConfig, Imperfections, SimCell
+
+    errs = {False: [], True: []}
+    for k, start in enumerate([(6.0, -4.0), (-3.0, 7.5), (2.0, 4.0)]):
+        cell = SimCell(PEG, TUBE, (*start, 3.0),
+                       CellConfig(imperfections=replace(Imperfections(), tube_tilt_deg=0.5)), seed=k)
+        rec = InsertionController(cell, PEG, TUBE).measure_profile()
+        true = np.asarray(start) + cell.start_error_mm[:2]
+        for tube_tilt in (False, True):
+            e = pt.locate(rec.profile["alpha_deg"], rec.profile["depth_mm"], PEG, TUBE, TILT, "fit",
+                          fit_tube_tilt=tube_tilt)
+            # the plain fit either refuses (the model cannot explain the profile) or is biased
+            errs[tube_tilt].append(np.hypot(*(np.array(e.offset_mm) - true)) if e else np.inf)
+            if tube_tilt:
+                assert e.details["tube_tilt_deg"] == pytest.approx(0.5, abs=0.2)
+    assert min(errs[False]) > 0.2 and max(errs[True]) < 0.2

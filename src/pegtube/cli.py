@@ -168,7 +168,8 @@ def _cmd_locate(args: argparse.Namespace) -> int:
 
     peg, tube = _parts(args)
     alpha, depth = read_profile_csv(args.profile)
-    est = locate(alpha, depth, peg, tube, args.tilt, args.method, rng=args.seed)
+    est = locate(alpha, depth, peg, tube, args.tilt, args.method, rng=args.seed,
+                 fit_tube_tilt=args.tube_tilt)
     if args.plot:
         from pegtube.report.plots import locate_figure, save
 
@@ -366,6 +367,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_parts(lp)
     lp.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"), default="auto")
     lp.add_argument("--seed", type=int, default=0, help="seed for the particle filter")
+    lp.add_argument("--tube-tilt", action="store_true",
+                    help="also fit the tilt of the tube's axis (fit and auto)")
     lp.add_argument("--json", action="store_true", help="print the estimate as JSON")
     lp.add_argument("--plot", metavar="FILE.png", help="measured profile, fitted model, choice")
     lp.set_defaults(func=_cmd_locate)

@@ -54,13 +54,14 @@ class DepthStrategy(SearchStrategy):
 
     method: str = "auto"
     use_offset: bool = True
+    fit_tube_tilt: bool = False
     name: ClassVar[str] = "depth"
 
     def find_hole(self, ctl: InsertionController) -> bool:
         prof = ctl.rotate_record()
         ctl.begin("locate")
         est = locate(prof["alpha_deg"], prof["depth_mm"], ctl.peg, ctl.tube, ctl.cfg.tilt_deg,
-                     self.method)
+                     self.method, fit_tube_tilt=self.fit_tube_tilt)
         ctl.accept_estimate(est)
         ctl.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None

@@ -20,10 +20,11 @@ from pegtube.estimation.estimate import HoleEstimate, angle_diff_deg, wrap_deg
 from pegtube.estimation.minima import candidate_minima, fit_kink
 from pegtube.estimation.profile_data import CleanProfile
 from pegtube.geometry import Peg, Tube
-from pegtube.geometry.profile import depth_flat
+from pegtube.geometry.profile import depth_flat, tilt_in_tube_frame
 
 MODEL_FLOOR_MM = 0.003  # model/simulation mismatch assumed on top of the measured noise
 ALTERNATIVE_DEG = 60.0  # hypotheses further apart than this are "different holes"
+MAX_TUBE_TILT_RAD = math.radians(3.0)  # bound of the fitted tube tilt: beyond it, fix the fixture
 
 
 class _Model:
@@ -34,9 +35,13 @@ class _Model:
         self.alpha = np.deg2rad(alpha_deg)
         self.theta = math.radians(tilt_deg)
 
-    def __call__(self, cx: float, cy: float) -> NDArray[np.float64]:
+    def __call__(self, cx: float, cy: float, tube_tilt_x: float = 0.0,
+                 tube_tilt_y: float = 0.0) -> NDArray[np.float64]:
         n = self.alpha.size
-        return depth_flat(self.peg, self.tube, self.theta, np.full(n, cx), np.full(n, cy), self.alpha)[0]
+        if tube_tilt_x == 0.0 and tube_tilt_y == 0.0:
+            return depth_flat(self.peg, self.tube, self.theta, np.full(n, cx), np.full(n, cy), self.alpha)[0]
+        tilt, az = tilt_in_tube_frame(self.theta, self.alpha, tube_tilt_x, tube_tilt_y)
+        return depth_flat(self.peg, self.tube, tilt, np.full(n, cx), np.full(n, cy), az)[0]
 
     def many(self, offsets: NDArray[np.float64]) -> NDArray[np.float64]:
         """Profiles for k offsets at once, shape (k, n)."""
@@ -46,13 +51,25 @@ class _Model:
         return d.reshape(k, n)
 
 
+def _tilt_details(x: NDArray[np.float64]) -> dict[str, float]:
+    if x.size < 5:
+        return {}
+    return {"tube_tilt_deg": math.degrees(math.hypot(x[3], x[4])),
+            "tube_tilt_azimuth_deg": math.degrees(math.atan2(x[4], x[3])) % 360.0}
+
+
 def _soft_l1(r: NDArray[np.float64], s: float) -> float:
     return float(np.sum(2.0 * (np.sqrt(1.0 + (r / s) ** 2) - 1.0)))
 
 
 def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
-               max_distance_mm: float | None = None) -> HoleEstimate:
-    """Least-squares fit of (cx, cy, bias) to the profile; see the module docstring."""
+               max_distance_mm: float | None = None, tube_tilt: bool = False) -> HoleEstimate:
+    """Least-squares fit of (cx, cy, bias) to the profile; see the module docstring.
+
+    With ``tube_tilt`` the tube's axis tilt (two small angles) is fitted too: a tube whose top
+    is not square to the robot's z changes the peg's tilt relative to it around the rotation,
+    which an unmodelled fit turns into an offset error (0.4 mm at 0.5 deg in the simulator).
+    """
     n = p.alpha_deg.size
     model = _Model(peg, tube, tilt_deg, p.alpha_deg)
     scale = max(3.0 * math.hypot(p.noise_mm, MODEL_FLOOR_MM), 0.005)
@@ -84,14 +101,18 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
             break
 
     def fun(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        if tube_tilt:
+            return np.asarray(model(x[0], x[1], x[3], x[4]) + x[2] - p.depth_mm)
         return np.asarray(model(x[0], x[1]) + x[2] - p.depth_mm)
 
     results = []
+    npar = 5 if tube_tilt else 3
+    lim = np.r_[[np.inf] * 3, [MAX_TUBE_TILT_RAD] * 2][:npar]
     for j in picked:
-        x0 = np.array([starts[j, 0], starts[j, 1], bias[j]])
+        x0 = np.r_[starts[j, 0], starts[j, 1], bias[j], 0.0, 0.0][:npar]
         res = least_squares(fun, x0, loss="soft_l1", f_scale=scale, diff_step=1e-6,
-                            x_scale=np.array([1.0, 1.0, 0.1]), max_nfev=80, xtol=1e-10,
-                            ftol=1e-10)
+                            x_scale=np.r_[1.0, 1.0, 0.1, 1e-3, 1e-3][:npar], bounds=(-lim, lim),
+                            max_nfev=80 if npar == 3 else 120, xtol=1e-10, ftol=1e-10)
         hd = wrap_deg(math.degrees(math.atan2(-res.x[1], -res.x[0])))
         results.append((float(res.cost), hd, res))
     results.sort(key=lambda t: t[0])
@@ -105,13 +126,13 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
             "fit", f"the exact model does not explain the profile (rms {rms:.3f} mm, "
             f"{100 * inlier.mean():.0f} % inliers)", n)
     J = best.jac[inlier]
-    dof = max(int(inlier.sum()) - 3, 1)
+    dof = max(int(inlier.sum()) - npar, 1)
     s2 = float(np.sum(r_final[inlier] ** 2)) / dof
     try:
         cov = s2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
-        cov = np.full((3, 3), np.nan)
-    cx, cy, b = (float(v) for v in best.x)
+        cov = np.full((npar, npar), np.nan)
+    cx, cy, b = (float(v) for v in best.x[:3])
     d = math.hypot(cx, cy)
     sig_xy = math.sqrt(max(cov[0, 0] + cov[1, 1], 0.0)) if np.all(np.isfinite(cov)) else math.nan
     # direction uncertainty: the offset covariance across the radial direction, over the distance
@@ -132,4 +153,4 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
                         direction_sigma_deg=sig_dir, confidence=conf,
                         rejected_direction_deg=rejected, depth_bias_mm=b, n_samples=n,
                         details={"rms_mm": rms, "nfev": int(best.nfev),
-                                 "inlier_frac": float(inlier.mean())})
+                                 "inlier_frac": float(inlier.mean()), **_tilt_details(best.x)})

@@ -28,6 +28,7 @@ def locate(
     method: str = "auto",
     *,
     rng: np.random.Generator | int | None = 0,
+    fit_tube_tilt: bool = False,
 ) -> HoleEstimate:
     """Where is the hole, from a measured (alpha, depth) revolution?
 
@@ -40,6 +41,8 @@ def locate(
         method: ``"argmin"`` (the paper), ``"cusp"``, ``"fit"``, ``"particle"``, or ``"auto"``:
             the fit when the exact model explains the profile, else the cusp, else the argmin.
         rng: seed or generator for the particle filter (the other methods are deterministic).
+        fit_tube_tilt: let ``fit`` (and ``auto``) also estimate the tilt of the tube's axis
+            against the robot's z (two more unknowns, a few ms more).
 
     Returns:
         A :class:`HoleEstimate`; falsy, with a reason, when no estimate can be made.
@@ -61,7 +64,7 @@ def locate(
     runners: dict[str, Callable[[CleanProfile], HoleEstimate]] = {
         "argmin": locate_argmin,
         "cusp": locate_cusp,
-        "fit": lambda c: locate_fit(c, peg, tube, tilt),
+        "fit": lambda c: locate_fit(c, peg, tube, tilt, tube_tilt=fit_tube_tilt),
         "particle": lambda c: locate_particle(c, peg, tube, tilt, gen),
     }
     if method != "auto":

@@ -455,3 +455,14 @@ def paper_depth_many(cx: np.ndarray, cy: np.ndarray, alpha: np.ndarray, theta: f
         d, c = _paper_depth(cx[i], cy[i], alpha[i], theta, r, r1, r2, roots)
         depth[i] = d
         code[i] = c
+
+
+@njit(cache=True)
+def exact_depth_many_tilts(cx: np.ndarray, cy: np.ndarray, alpha: np.ndarray, theta: np.ndarray,
+                           r: float, r1: float, r2: float, height: float, depth: np.ndarray,
+                           code: np.ndarray) -> None:
+    """:func:`exact_depth_many` with a tilt per element (for a tube whose axis is not vertical)."""
+    for i in range(cx.shape[0]):
+        d, c = exact_depth(cx[i], cy[i], alpha[i], theta[i], r, r1, r2, height)
+        depth[i] = d
+        code[i] = c

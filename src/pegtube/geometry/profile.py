@@ -13,6 +13,7 @@ Frames and conventions (used by the whole project):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Literal
@@ -183,22 +184,50 @@ def depth_at(
     return depth.reshape(shape), code.reshape(shape)
 
 
-def depth_flat(peg: Peg, tube: Tube, tilt_rad: float, cx_mm: NDArray[np.float64],
+def depth_flat(peg: Peg, tube: Tube, tilt_rad: float | NDArray[np.float64], cx_mm: NDArray[np.float64],
                cy_mm: NDArray[np.float64], alpha_rad: NDArray[np.float64],
                model: str = "exact") -> tuple[NDArray[np.float64], NDArray[np.int8]]:
     """The unvalidated fast path: 1-D float arrays of equal length in, (depth_mm, code) out.
 
     For inner loops (fits, filters) that have validated their inputs once. The angles are in
-    radians here.
+    radians here. ``tilt_rad`` may be an array (one tilt per element, exact model only).
     """
     depth = np.empty(cx_mm.size)
     code = np.empty(cx_mm.size, dtype=np.int8)
     r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm
-    if model == "exact":
+    if isinstance(tilt_rad, np.ndarray):
+        K.exact_depth_many_tilts(cx_mm, cy_mm, alpha_rad, tilt_rad.astype(float), r, r1, r2,
+                                 tube.height_mm, depth, code)
+    elif model == "exact":
         K.exact_depth_many(cx_mm, cy_mm, alpha_rad, tilt_rad, r, r1, r2, tube.height_mm, depth, code)
     else:
         K.paper_depth_many(cx_mm, cy_mm, alpha_rad, tilt_rad, r, r1, r2, depth, code)
     return depth, code
+
+
+def tilt_in_tube_frame(tilt_rad: float, alpha_rad: NDArray[np.float64], tube_tilt_x_rad: float,
+                       tube_tilt_y_rad: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The peg's (tilt, azimuth) relative to a tube whose axis leans by a small angle.
+
+    The tube's axis is tilted by beta = |(bx, by)| toward the azimuth atan2(by, bx), so its top
+    face descends that way. The peg's world axis n(alpha) is turned by -beta about the horizontal
+    axis perpendicular to the lean: the pose the tube "sees". To first order in beta, the
+    first-contact depth is then the exact depth for that relative pose, plus a constant (the
+    face's height under the cap centre) that a fitted bias absorbs. The cap centre drifts
+    sideways by about beta x depth during the descent (< 2 um for 0.1 deg and 1 mm); that drift
+    is neglected.
+    """
+    st, ct = math.sin(tilt_rad), math.cos(tilt_rad)
+    n = np.stack([st * np.cos(alpha_rad), st * np.sin(alpha_rad), np.full_like(alpha_rad, ct)])  # (3, m)
+    beta = math.hypot(tube_tilt_x_rad, tube_tilt_y_rad)
+    if beta > 0.0:
+        k = np.array([-tube_tilt_y_rad, tube_tilt_x_rad, 0.0]) / beta
+        cb, sb = math.cos(-beta), math.sin(-beta)
+        kxn = np.cross(k, n, axis=0)
+        n = n * cb + kxn * sb + np.outer(k, k @ n) * (1 - cb)
+    tilt = np.arccos(np.clip(n[2], -1.0, 1.0))
+    az = np.arctan2(n[1], n[0])
+    return tilt, az
 
 
 def hole_direction_deg(offset_mm: ArrayLike) -> NDArray[np.float64] | float:
