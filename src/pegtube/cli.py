@@ -210,7 +210,16 @@ def _progress_printer(label: str) -> Callable[[float], None]:
     return show
 
 
+def _require_mujoco() -> None:
+    """Import MuJoCo now, so that a broken GL setting is one line, not a traceback."""
+    try:
+        import mujoco  # noqa: F401
+    except (ImportError, RuntimeError) as exc:
+        raise PegtubeError(f"MuJoCo cannot start: {exc} (MUJOCO_GL allows egl, osmesa or glfw)") from None
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    _require_mujoco()
     from pegtube.sim import CellConfig
     from pegtube.sim.episode import run_episode
 
@@ -279,6 +288,7 @@ def episode_summary(res: Any) -> str:
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
+    _require_mujoco()
     from pegtube.campaign import CampaignSpec, run_campaign
 
     base: dict[str, Any] = {}
@@ -331,6 +341,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    _require_mujoco()
     from pegtube.report.reproduce import reproduce
 
     reproduce(args.out, quick=args.quick)

@@ -78,7 +78,13 @@ class _Observed:
         if self._video is not None:
             import mujoco
 
-            self._renderer = mujoco.Renderer(sim.model, height=432, width=576)  # multiples of 16 for H.264
+            try:
+                self._renderer = mujoco.Renderer(sim.model, height=432, width=576)  # H.264: x16
+            except Exception as exc:  # no GL context: say so in one line
+                from pegtube.errors import PegtubeError
+
+                raise PegtubeError(f"cannot render the video offscreen ({exc}); set MUJOCO_GL=egl "
+                                   "(or osmesa) and check that the GL library is installed") from None
             self._cam = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
 
     def __getattr__(self, name: str) -> Any:  # the Robot protocol and the rest: pass through
