@@ -11,6 +11,7 @@ import pytest
 
 import pegtube as pt
 from pegtube.control import InsertionController, ToolPose
+from pegtube.control.robot import rot_from_tool, tool_from_rot
 from pegtube.robots import RsiConfig, RsiControllerEmulator, RsiError, RsiRobot
 from pegtube.robots.kuka_rsi import (
     abc_from_rot,
@@ -18,8 +19,6 @@ from pegtube.robots.kuka_rsi import (
     parse_rob,
     parse_sen,
     rot_from_abc,
-    rot_from_tool,
-    tool_from_rot,
 )
 from pegtube.sim import CellConfig, SimCell
 

@@ -15,8 +15,11 @@ instead of scrubbing it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -87,3 +90,20 @@ class Robot(Protocol):
     def stop(self) -> None:
         """Hold the current pose; no further motion until a new command."""
         ...
+
+
+def rot_from_tool(tilt_deg: float, azimuth_deg: float) -> np.ndarray:
+    """pegtube's tool orientation: R = Rz(az) Ry(tilt) Rz(-az), no spin about the peg axis."""
+    t, p = math.radians(tilt_deg), math.radians(azimuth_deg)
+    ct, st, cp, sp = math.cos(t), math.sin(t), math.cos(p), math.sin(p)
+    rz = np.array([[cp, -sp, 0], [sp, cp, 0], [0, 0, 1.0]])
+    ry = np.array([[ct, 0, st], [0, 1.0, 0], [-st, 0, ct]])
+    return rz @ ry @ rz.T
+
+
+def tool_from_rot(R: np.ndarray) -> tuple[float, float]:
+    """(tilt, azimuth) [deg] of the peg axis R e_z."""
+    n = R[:, 2]
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(n[2])))))
+    az = math.degrees(math.atan2(float(n[1]), float(n[0]))) % 360.0 if tilt > 1e-9 else 0.0
+    return tilt, az

@@ -18,14 +18,12 @@ import time
 
 import numpy as np
 
-from pegtube.control.robot import Robot, ToolPose
+from pegtube.control.robot import Robot, ToolPose, rot_from_tool, tool_from_rot
 from pegtube.robots.kuka_rsi import (
     RsiError,
     abc_from_rot,
     parse_sen,
     rot_from_abc,
-    rot_from_tool,
-    tool_from_rot,
 )
 
 

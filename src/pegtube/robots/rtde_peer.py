@@ -17,8 +17,7 @@ import threading
 
 import numpy as np
 
-from pegtube.control.robot import Robot, ToolPose
-from pegtube.robots.kuka_rsi import rot_from_tool, tool_from_rot
+from pegtube.control.robot import Robot, ToolPose, rot_from_tool, tool_from_rot
 from pegtube.robots.ur_rtde import (
     DATA_PACKAGE,
     GET_URCONTROL_VERSION,

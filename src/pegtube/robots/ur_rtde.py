@@ -23,9 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pegtube.control.robot import ToolPose, Wrench
+from pegtube.control.robot import ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError
-from pegtube.robots.kuka_rsi import rot_from_tool, tool_from_rot
 
 # RTDE message types (protocol version 2)
 REQUEST_PROTOCOL_VERSION = ord("V")
