@@ -43,3 +43,38 @@ def test_full_episode_through_rtde():
 def test_unreachable_controller():
     with pytest.raises(RtdeError, match="cannot reach the RTDE server"):
         RtdeRobot(RtdeConfig(host="127.0.0.1", port=1, timeout_s=0.5))
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5"]
+
+
+@pytest.mark.parametrize("robot", ["kuka-rsi", "ur-rtde"])
+def test_cli_insert_dry_run_matches_the_direct_simulation(robot):
+    """The real protocol on loopback changes nothing: same episode as the simulator alone."""
+    import json
+
+    from pegtube.sim import run_episode
+
+    proc = _cli("insert", "--robot", robot, "--dry-run", "--timeout", "5", "--json", *PARTS)
+    assert proc.returncode == 0, proc.stderr
+    rec = json.loads(proc.stdout)
+    direct = run_episode(PEG, TUBE, (-7.53, -7.2), seed=0)
+    assert rec["success"] and rec["searches"] == direct.searches
+    assert rec["robot_time_s"] == pytest.approx(direct.robot_time_s, abs=0.05)
+    assert rec["hole_direction_deg"] == pytest.approx(direct.hole_direction_deg, abs=0.05)
+
+
+def test_cli_insert_link_errors_are_one_line():
+    proc = _cli("insert", "--robot", "ur-rtde", "--host", "127.0.0.1", "--port", "1", *PARTS)
+    assert proc.returncode == 1 and "robot link failed: cannot reach the RTDE server" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    proc = _cli("insert", "--robot", "ur-rtde", *PARTS)
+    assert proc.returncode == 2 and "needs --host" in proc.stderr

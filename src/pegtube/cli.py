@@ -340,6 +340,82 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_insert(args: argparse.Namespace) -> int:
+    """Search and insert on a real robot (or, with --dry-run, on the protocol peer + simulator)."""
+    from pegtube.robots import RsiError, RtdeError
+
+    try:
+        return _insert(args)
+    except (RsiError, RtdeError) as exc:
+        sys.stderr.write(f"pegtube: robot link failed: {exc}\n")
+        return 1
+
+
+def _insert(args: argparse.Namespace) -> int:
+    from pegtube.control import InsertionConfig, InsertionController, make_strategy
+    from pegtube.robots import (
+        RsiConfig,
+        RsiControllerEmulator,
+        RsiRobot,
+        RtdeConfig,
+        RtdeControllerEmulator,
+        RtdeRobot,
+    )
+
+    peg, tube = _parts(args)
+    from pegtube.geometry.parts import check_fit, check_tilt
+
+    check_fit(peg, tube)
+    check_tilt(args.tilt)
+    strategy = (make_strategy("depth", method=args.method, fit_tube_tilt=args.tube_tilt)
+                if args.strategy == "depth" else make_strategy(args.strategy))
+    cfg = InsertionConfig(tilt_deg=args.tilt, surface_z_mm=args.surface_z, method=args.method)
+    peer: Any = None
+    cell: Any = None
+    if args.dry_run:
+        _require_mujoco()
+        from pegtube.sim import SimCell
+
+        cell = SimCell(peg, tube, (args.dry_run_offset[0], args.dry_run_offset[1],
+                                   args.surface_z + 3.0), seed=args.seed)
+    vertical = tuple(args.vertical) if args.vertical else None
+    if args.robot == "kuka-rsi":
+        rcfg = RsiConfig(bind_host="127.0.0.1" if args.dry_run else args.host,
+                         bind_port=0 if args.dry_run else (args.port or 49152),
+                         vertical_abc_deg=vertical or (0.0, 180.0, 0.0), timeout_s=args.timeout)
+        robot: Any = RsiRobot(rcfg)
+        if cell is not None:
+            peer = RsiControllerEmulator(cell, robot.address, rcfg.vertical_abc_deg).start()
+        robot.connect()
+    else:
+        if cell is not None:
+            peer = RtdeControllerEmulator(cell, vertical or (3.141592653589793, 0.0, 0.0)).start()
+        host = "127.0.0.1" if args.dry_run else args.host
+        if host == "0.0.0.0":
+            raise PegtubeError("--robot ur-rtde needs --host: the address of the UR controller")
+        robot = RtdeRobot(RtdeConfig(host=host,
+                                     port=peer.address[1] if peer is not None else (args.port or 30004),
+                                     frequency_hz=1 / 0.012 if args.dry_run else args.frequency,
+                                     vertical_rotvec=vertical or (3.141592653589793, 0.0, 0.0),
+                                     timeout_s=args.timeout))
+    try:
+        res = InsertionController(robot, peg, tube, cfg, log=print if not args.json else None,
+                                  strategy=strategy).run()
+    finally:
+        robot.close()
+        if peer is not None:
+            peer.stop()
+    if args.save:
+        res.save(args.save)
+    if args.plot:
+        _plot_episode(res, peg, tube, args.tilt, args.plot)
+    if args.json:
+        print(json.dumps(res.to_dict(with_trace=False)))
+    else:
+        print(episode_summary(res))
+    return 0 if res.success else 1
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     _require_mujoco()
     from pegtube.report.reproduce import reproduce
@@ -436,6 +512,33 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--html", metavar="report.html", help="self-contained HTML report")
     rep.add_argument("--out", metavar="DIR", help="write the figures (PNG) and report.md here")
     rep.set_defaults(func=_cmd_report)
+
+    ip = sub.add_parser("insert", help="search and insert on a real robot (KUKA RSI or UR RTDE)")
+    _add_parts(ip)
+    ip.add_argument("--robot", choices=("kuka-rsi", "ur-rtde"), required=True)
+    ip.add_argument("--host", default="0.0.0.0",
+                    help="RSI: address to listen on; RTDE: the controller's address")
+    ip.add_argument("--port", type=int, default=None, help="RSI: 49152 by default; RTDE: 30004")
+    ip.add_argument("--frequency", type=_finite, default=125.0, help="RTDE output rate [Hz]")
+    ip.add_argument("--vertical", type=_finite, nargs=3, metavar="V",
+                    help="TCP orientation with the peg vertical: KUKA A B C [deg] or UR rotation "
+                         "vector [rad] (default: tool pointing down)")
+    ip.add_argument("--surface-z", type=_finite, default=0.0, metavar="MM",
+                    help="height of the tube's top face in the robot base frame")
+    ip.add_argument("--strategy", choices=("depth", "spiral", "force", "particle"), default="depth")
+    ip.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"), default="auto")
+    ip.add_argument("--tube-tilt", action="store_true", help="fit the tube's tilt too (depth)")
+    ip.add_argument("--timeout", type=_finite, default=1.0, help="longest wait for a packet [s]")
+    ip.add_argument("--dry-run", action="store_true",
+                    help="talk the real protocol on 127.0.0.1 to pegtube's controller peer driving "
+                         "the simulated cell, instead of a robot")
+    ip.add_argument("--dry-run-offset", type=_finite, nargs=2, default=(-7.53, -7.2),
+                    metavar=("CX", "CY"), help="start offset of the simulated peg [mm]")
+    ip.add_argument("--seed", type=int, default=0, help="dry run: seed of the simulated cell")
+    ip.add_argument("--json", action="store_true")
+    ip.add_argument("--plot", metavar="FILE.png")
+    ip.add_argument("--save", metavar="FILE.json")
+    ip.set_defaults(func=_cmd_insert)
 
     rr = sub.add_parser("reproduce", help="the paper's figures and numbers, side by side")
     rr.add_argument("--out", default="reproduce-output", metavar="DIR")
