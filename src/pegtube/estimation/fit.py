@@ -105,12 +105,20 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
             return np.asarray(model(x[0], x[1], x[3], x[4]) + x[2] - p.depth_mm)
         return np.asarray(model(x[0], x[1]) + x[2] - p.depth_mm)
 
+    def jac(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Forward differences in (cx, cy) from one batched kernel call; d/d(bias) is exactly 1."""
+        h = 1e-6
+        prof3 = model.many(np.array([[x[0], x[1]], [x[0] + h, x[1]], [x[0], x[1] + h]]))
+        return np.column_stack([(prof3[1] - prof3[0]) / h, (prof3[2] - prof3[0]) / h,
+                                np.ones(prof3.shape[1])])
+
     results = []
     npar = 5 if tube_tilt else 3
     lim = np.r_[[np.inf] * 3, [MAX_TUBE_TILT_RAD] * 2][:npar]
     for j in picked:
         x0 = np.r_[starts[j, 0], starts[j, 1], bias[j], 0.0, 0.0][:npar]
-        res = least_squares(fun, x0, loss="soft_l1", f_scale=scale, diff_step=1e-6,
+        res = least_squares(fun, x0, jac=jac if not tube_tilt else "2-point", loss="soft_l1",
+                            f_scale=scale, diff_step=1e-6,
                             x_scale=np.r_[1.0, 1.0, 0.1, 1e-3, 1e-3][:npar], bounds=(-lim, lim),
                             max_nfev=80 if npar == 3 else 120, xtol=1e-10, ftol=1e-10)
         hd = wrap_deg(math.degrees(math.atan2(-res.x[1], -res.x[0])))

@@ -42,14 +42,14 @@ def smooth(p: CleanProfile, bandwidth_deg: float = SMOOTH_BANDWIDTH_DEG) -> NDAr
 def candidate_minima(p: CleanProfile, max_count: int = 3) -> list[int]:
     """Indices of the deepest well-separated local minima of the smoothed profile."""
     z = smooth(p)
-    order = np.argsort(z)
+    a, n = p.alpha_deg, p.alpha_deg.size
+    half = min(math.ceil(0.5 * MIN_SEPARATION_DEG / (360.0 / n)) + 1, (n - 1) // 2)
+    idx = (np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n
+    near = np.abs((a[idx] - a[:, None] + 180.0) % 360.0 - 180.0) < MIN_SEPARATION_DEG / 2
+    local = z <= np.where(near, z[idx], np.inf).min(axis=1) + 1e-12  # lowest within +-20 deg
     chosen: list[int] = []
-    for i in order:
-        a = p.alpha_deg[i]
-        if any(_circ_dist(np.array([p.alpha_deg[j]]), a)[0] < MIN_SEPARATION_DEG for j in chosen):
-            continue
-        near = _circ_dist(p.alpha_deg, a) < MIN_SEPARATION_DEG / 2
-        if z[i] <= z[near].min() + 1e-12:
+    for i in np.flatnonzero(local)[np.argsort(z[local])]:
+        if all(_circ_dist(a[[j]], a[i])[0] >= MIN_SEPARATION_DEG for j in chosen):
             chosen.append(int(i))
         if len(chosen) == max_count:
             break
@@ -74,28 +74,38 @@ def fit_kink(p: CleanProfile, alpha_c: float, window_deg: float = KINK_WINDOW_DE
     x, z = x_all[sel], p.depth_mm[sel]
     if x.size < 8:
         return Kink(alpha_c, math.nan, 0.0, 0.0, int(x.size))
-    # every trial alpha0 at once: batched normal equations, one 4x4 solve per trial
-    a0s = np.arange(-window_deg / 2, window_deg / 2 + 1e-9, 0.1)
-    u = x[None, :] - a0s[:, None]  # (t, m)
-    A = np.stack([np.ones_like(u), np.minimum(u, 0.0), np.maximum(u, 0.0), u * u], -1)  # (t, m, 4)
-    ata = np.einsum("tmi,tmj->tij", A, A)
-    atz = np.einsum("tmi,m->ti", A, z)
-    good = np.linalg.cond(ata) < 1e12
-    if not good.any():
+    # every trial alpha0 at once: batched normal equations, one 4x4 solve per trial; a 0.5 deg
+    # grid, then 0.05 deg around its best
+    coarse = _kink_scan(x, z, np.arange(-window_deg / 2, window_deg / 2 + 1e-9, 0.5))
+    if coarse is None:
         return Kink(alpha_c, math.nan, 0.0, 0.0, int(x.size))
-    coefs = np.full((a0s.size, 4), np.nan)
-    coefs[good] = np.linalg.solve(ata[good], atz[good][..., None])[..., 0]
-    rss_all = np.where(good, np.sum((np.einsum("tmi,ti->tm", A, np.nan_to_num(coefs)) - z) ** 2,
-                                    axis=1), np.inf)
-    t = int(np.argmin(rss_all))
-    rss, a0, coef = float(rss_all[t]), float(a0s[t]), coefs[t]
-    ata_best = ata[t]
+    fine = _kink_scan(x, z, coarse[1] + np.arange(-0.5, 0.5 + 1e-9, 0.05))
+    rss, a0, coef, ata_best = fine if fine is not None and fine[0] <= coarse[0] else coarse
     dof = max(x.size - 5, 1)
     s2 = max(rss / dof, 1e-12)
     cov = s2 * np.linalg.pinv(ata_best)
     jump = float(coef[2] - coef[1])
     se = math.sqrt(max(cov[1, 1] + cov[2, 2] - 2 * cov[1, 2], 1e-30))
     return Kink(wrap_deg(alpha_c + a0), float(coef[0]), jump, jump / se, int(x.size))
+
+
+_Scan = tuple[float, float, NDArray[np.float64], NDArray[np.float64]]
+
+
+def _kink_scan(x: NDArray[np.float64], z: NDArray[np.float64], a0s: NDArray[np.float64]) -> _Scan | None:
+    """Best (rss, alpha0, coefficients, normal matrix) of the kinked model over trial alpha0s."""
+    u = x[None, :] - a0s[:, None]  # (t, m)
+    A = np.stack([np.ones_like(u), np.minimum(u, 0.0), np.maximum(u, 0.0), u * u], -1)  # (t, m, 4)
+    ata = np.einsum("tmi,tmj->tij", A, A)
+    atz = np.einsum("tmi,m->ti", A, z)
+    good = np.linalg.cond(ata) < 1e12
+    if not good.any():
+        return None
+    coefs = np.zeros((a0s.size, 4))
+    coefs[good] = np.linalg.solve(ata[good], atz[good][..., None])[..., 0]
+    rss_all = np.where(good, np.sum((np.einsum("tmi,ti->tm", A, coefs) - z) ** 2, axis=1), np.inf)
+    t = int(np.argmin(rss_all))
+    return float(rss_all[t]), float(a0s[t]), coefs[t], ata[t]
 
 
 def locate_argmin(p: CleanProfile) -> HoleEstimate:
