@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 from pegtube.estimation.estimate import HoleEstimate, angle_diff_deg, wrap_deg
 from pegtube.estimation.minima import candidate_minima, fit_kink
@@ -70,6 +69,8 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
     is not square to the robot's z changes the peg's tilt relative to it around the rotation,
     which an unmodelled fit turns into an offset error (0.4 mm at 0.5 deg in the simulator).
     """
+    from scipy.optimize import least_squares  # imported here: keeps `import pegtube` light
+
     n = p.alpha_deg.size
     model = _Model(peg, tube, tilt_deg, p.alpha_deg)
     scale = max(3.0 * math.hypot(p.noise_mm, MODEL_FLOOR_MM), 0.005)

@@ -7,7 +7,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from pegtube.geometry import _kernels as K
 from pegtube.geometry.parts import Peg, Tube, check_fit, check_tilt
@@ -46,6 +45,8 @@ def _margin_mm(d: float, theta: float, r: float, r1: float, r2: float, h: float)
     The hole then lies at alpha = 0, where the cusp is (mirror symmetry); the smooth minimum lies
     on the opposite half, searched densely and polished with a bounded scalar minimisation.
     """
+    from scipy.optimize import minimize_scalar
+
     cusp = K.exact_depth(-d, 0.0, 0.0, theta, r, r1, r2, h)[0]
     grid = np.deg2rad(np.arange(90.0, 270.0 + 1e-9, 0.25))
     vals = np.array([K.exact_depth(-d, 0.0, a, theta, r, r1, r2, h)[0] for a in grid])
@@ -64,6 +65,8 @@ def safe_offset(peg: Peg, tube: Tube, tilt_deg: float) -> SafeOffset:
     Raises:
         PegtubeError: on invalid parts or tilt.
     """
+    from scipy.optimize import brentq
+
     check_fit(peg, tube)
     theta = math.radians(check_tilt(tilt_deg))
     r, r1, r2, h = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm, tube.height_mm
