@@ -420,10 +420,9 @@ class InsertionController:
             y = p.y_mm + b * phi * math.sin(phi)
             z += self.adm.dz_mm(self.filtered_fz(), self.robot.period_s)
             self.step(ToolPose(x, y, z))
-            below = below + 1 if self.filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n else 0
-            if below >= _DROP_CYCLES or self._last.z_mm < z_face - cfg.drop_depth_mm:
+            below = self._low_force_cycles(below)
+            if self._over_hole(below, z_face):
                 self.log(f"force dropped at spiral radius {b * phi:.3f} mm")
-                self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
                 return True
             self.check_time(t_end)
         return False
@@ -483,13 +482,23 @@ class InsertionController:
             fz = self.filtered_fz()
             z += self.adm.dz_mm(fz, self.robot.period_s)
             self.step(ToolPose(x, y, z))
-            low = self.filtered_fz() < cfg.drop_force_frac * cfg.contact_force_n
-            below = below + 1 if low else 0  # debounce: a few cycles in a row, not one noisy sample
-            if below >= _DROP_CYCLES or self._last.z_mm < z_face - cfg.drop_depth_mm:
+            below = self._low_force_cycles(below)
+            if self._over_hole(below, z_face):
                 self.log(f"force dropped after {travelled:.3f} mm: the peg is over the hole")
-                self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
                 return True
             self.check_time(t_end)
+        return False
+
+    def _low_force_cycles(self, count: int) -> int:
+        """Consecutive cycles with Fz below the drop threshold (debounce against one noisy sample)."""
+        low = self.filtered_fz() < self.cfg.drop_force_frac * self.cfg.contact_force_n
+        return count + 1 if low else 0
+
+    def _over_hole(self, low_cycles: int, z_face: float) -> bool:
+        """The hole is found when the force stayed low long enough or the peg sank by d; remember it."""
+        if low_cycles >= _DROP_CYCLES or self._last.z_mm < z_face - self.cfg.drop_depth_mm:
+            self.known_hole_xy_mm = (self._last.x_mm, self._last.y_mm)
+            return True
         return False
 
     def insert(self) -> None:

@@ -15,6 +15,15 @@ from matplotlib.figure import Figure
 from pegtube.geometry.profile import DepthProfile
 
 
+def _alpha_axis(ax: Axes) -> None:
+    """The rotation-angle x axis shared by every cartesian profile plot."""
+    ax.set_xlim(0, 360)
+    ax.set_xticks(np.arange(0, 361, 45))
+    ax.set_xlabel("rotation angle α [deg]")
+    ax.set_ylabel("cap-centre depth [mm]")
+    ax.grid(alpha=0.3)
+
+
 def _mark_minima(ax: Axes, p: DepthProfile, polar: bool, count: int = 2) -> None:
     idx = p.minima()[:count]
     for rank, i in enumerate(idx):
@@ -106,11 +115,7 @@ def locate_figure(alpha_deg: np.ndarray, depth_mm: np.ndarray, estimate: object,
                    label=f"chosen: hole at {hd:.1f}° ({getattr(estimate, 'method', '')})")
     if rej is not None:
         ax.axvline(rej, color="darkorange", ls="--", lw=1.2, label=f"rejected: {rej:.1f}°")
-    ax.set_xlim(0, 360)
-    ax.set_xticks(np.arange(0, 361, 45))
-    ax.set_xlabel("rotation angle α [deg]")
-    ax.set_ylabel("cap-centre depth [mm]")
-    ax.grid(alpha=0.3)
+    _alpha_axis(ax)
     ax.legend(fontsize=8)
     if title:
         ax.set_title(title, fontsize=10)
@@ -156,11 +161,7 @@ def episode_figure(result: object, exact: DepthProfile | None = None,
         ax_p.axvline(hd, color="crimson", lw=1.3, label=f"estimated hole {hd:.1f}°")
     if td is not None:
         ax_p.axvline(td, color="k", ls=":", lw=1.2, label=f"true hole {td:.1f}°")
-    ax_p.set_xlim(0, 360)
-    ax_p.set_xticks(np.arange(0, 361, 45))
-    ax_p.set_xlabel("rotation angle α [deg]")
-    ax_p.set_ylabel("cap-centre depth [mm]")
-    ax_p.grid(alpha=0.3)
+    _alpha_axis(ax_p)
     ax_p.legend(fontsize=8, loc="best")
     ax_p.set_title("depth profile during the tilted rotation", fontsize=10)
     # top view
