@@ -12,7 +12,8 @@ OUT ?= demo-output
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[sim,campaign,dev]'
+	$(BIN)/python -m pip install --quiet -e '.[sim,campaign,ros2,ros2-build,dev]'
+	bash scripts/build_ros2_interfaces.sh $(VENV)
 	touch $(STAMP)
 
 demo: $(STAMP)

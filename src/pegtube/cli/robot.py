@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from pegtube.cli._common import add_parts, finite, nonneg_int, output_path, port, positive
@@ -91,6 +92,26 @@ def register(sub: Any) -> None:
     rf.add_argument("--watchdog", type=positive, default=0.1,
                     help="UR: the script stops the arm after this long without a new set-point [s]")
     rf.set_defaults(func=cmd_robot_files)
+
+    rs = sub.add_parser(
+        "ros2-serve",
+        help="offer search-and-insert as the ROS 2 action pegtube_interfaces/action/Insert (docs/robots.md)",
+    )
+    rs.add_argument(
+        "--params-file",
+        metavar="PARAMS.yaml",
+        help="ROS 2 parameters of the node 'pegtube': topics, frames, rate, limits",
+    )
+    rs.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="one parameter (repeatable), as ros2 run's -p",
+    )
+    rs.add_argument("--max-seconds", type=positive, help="exit after this long (default: run until Ctrl-C)")
+    rs.set_defaults(func=cmd_ros2_serve)
 
 
 def cell_from_args(args: argparse.Namespace) -> Any:
@@ -227,3 +248,21 @@ def cmd_robot_files(args: argparse.Namespace) -> int:
                                   start_timeout_s=args.start_timeout, watchdog_s=args.watchdog):
         print(f"written {path}")
     return 0
+
+
+def cmd_ros2_serve(args: argparse.Namespace) -> int:
+    from pegtube.robots.ros2_action import main as serve
+
+    ros: list[str] = []
+    if args.params_file:
+        if not Path(args.params_file).is_file():
+            raise PegtubeError(f"--params-file {args.params_file}: no such file")
+        ros += ["--params-file", args.params_file]
+    for p in args.param:
+        if ":=" not in p:
+            raise PegtubeError(f"-p {p!r}: write NAME:=VALUE")
+        ros += ["-p", p]
+    argv = (["--max-seconds", str(args.max_seconds)] if args.max_seconds else []) + (
+        ["--ros-args", *ros] if ros else []
+    )
+    return serve(argv)

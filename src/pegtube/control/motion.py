@@ -78,7 +78,8 @@ _WALL_CYCLES = 2  # consecutive readings that count as meeting a wall
 # a tare spread below this is arithmetic, not a sensor's noise (real gauges resolve ~1e-3 N): the
 # frozen-sensor check needs noise to tell a live sensor from a frozen one
 FROZEN_ARM_NOISE_N = 1e-4
-TRACE_KEYS = ("time_s", "x_mm", "y_mm", "z_mm", "tilt_deg", "fz_raw_n", "fz_filtered_n", "phase")
+TRACE_KEYS = ("time_s", "x_mm", "y_mm", "z_mm", "tilt_deg", "azimuth_deg", "fz_raw_n", "fz_filtered_n",
+              "phase")
 
 
 @dataclass(frozen=True)
@@ -333,6 +334,7 @@ class MotionLayer:
         tr["y_mm"].append(m.y_mm)
         tr["z_mm"].append(m.z_mm)
         tr["tilt_deg"].append(m.tilt_deg)
+        tr["azimuth_deg"].append(m.azimuth_deg)
         tr["fz_raw_n"].append(float(raw[2]))
         tr["fz_filtered_n"].append(float(force[2]))
         tr["phase"].append(float(PHASE_IDS[self.phase.value]))

@@ -49,10 +49,11 @@ from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 from pegtube.geometry import Peg, Tube
 from pegtube.geometry.parts import check_fit
 from pegtube.robots.kuka_rsi import RsiConfig
+from pegtube.robots.ros2 import Ros2Config
 from pegtube.robots.ur_rtde import RtdeConfig
 from pegtube.sensors.netft import FtSensorConfig
 
-ROBOT_KINDS = ("kuka-rsi", "ur-rtde")
+ROBOT_KINDS = ("kuka-rsi", "ur-rtde", "ros2")
 
 
 @dataclass(frozen=True)
@@ -60,7 +61,7 @@ class CellFile:
     """A validated cell description.
 
     Attributes:
-        kind: ``"kuka-rsi"`` or ``"ur-rtde"``.
+        kind: ``"kuka-rsi"``, ``"ur-rtde"`` or ``"ros2"``.
         robot: the link's settings.
         peg, tube: the parts.
         insertion: the procedure and its limits (``surface_z_mm`` None means touch-off, which the
@@ -71,7 +72,7 @@ class CellFile:
     """
 
     kind: str
-    robot: RsiConfig | RtdeConfig
+    robot: RsiConfig | RtdeConfig | Ros2Config
     peg: Peg
     tube: Tube
     insertion: InsertionConfig
@@ -108,8 +109,13 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
         raise PegtubeError(f"{where}: unknown tables {unknown}; allowed: robot, parts, search, ft")
     robot = _table(data, "robot", where)
     kind = check_choice(f"{where}: [robot] kind", robot.pop("kind", None), ROBOT_KINDS)
-    link: RsiConfig | RtdeConfig = (RsiConfig.from_mapping(robot, f"{where}: [robot]") if kind == "kuka-rsi"
-                                    else RtdeConfig.from_mapping(robot, f"{where}: [robot]"))
+    link: RsiConfig | RtdeConfig | Ros2Config
+    if kind == "kuka-rsi":
+        link = RsiConfig.from_mapping(robot, f"{where}: [robot]")
+    elif kind == "ur-rtde":
+        link = RtdeConfig.from_mapping(robot, f"{where}: [robot]")
+    else:
+        link = Ros2Config.from_mapping(robot, f"{where}: [robot]")
     parts = _table(data, "parts", where)
     bad = sorted(set(parts) - {"peg_radius_mm", "inner_radius_mm", "outer_radius_mm", "tube_height_mm"})
     if bad:
@@ -140,6 +146,11 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
     ins = InsertionConfig.from_mapping(search, f"{where}: [search]")
     ft = None
     if "ft" in data:
+        if isinstance(link, Ros2Config):
+            raise PegtubeError(
+                f"{where}: [ft] with kind = ros2: the wrench comes from the wrench_topic "
+                "(publish the sensor there, e.g. with its ROS driver)"
+            )
         ft = FtSensorConfig.from_mapping(_table(data, "ft", where), f"{where}: [ft]")
         # the force comes from the sensor: the link must not expect (or invent) its own
         link = (replace(link, force_tag=None, force_filtered_tag=None) if isinstance(link, RsiConfig)
@@ -226,6 +237,16 @@ def open_robot(cell: CellFile, *, dry_run: bool = False,
             except BaseException:
                 robot.close()
                 raise
+        elif cell.kind == "ros2":
+            from pegtube.robots.ros2 import Ros2Robot
+            from pegtube.robots.ros2_peer import Ros2CellNode
+
+            rcfg = cell.robot
+            assert isinstance(rcfg, Ros2Config)
+            if dry_run:
+                rcfg = replace(rcfg, rate_hz=1.0 / sim.period_s)
+                peer = Ros2CellNode(sim, rcfg).start()
+            robot = Ros2Robot(rcfg)
         else:
             from pegtube.robots.rtde_peer import RtdeControllerEmulator
             from pegtube.robots.ur_rtde import RtdeRobot

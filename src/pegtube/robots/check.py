@@ -56,8 +56,8 @@ class CheckReport:
                f"PC clock step      median {wd[0]:.2f} ms, p99 {wd[1]:.2f} ms, max {wd[2]:.2f} ms"]
         if self.pose_mean:
             x, y, z, t, a = self.pose_mean
-            out.append(f"pose               ({x:.3f}, {y:.3f}, {z:.3f}) mm, tilt {t:.2f} deg, "
-                       f"azimuth {a:.1f} deg")
+            out.append(f"pose               ({x:.3f}, {y:.3f}, {z:.3f}) mm, tilt {t:.2f} deg"
+                       + (f", azimuth {a:.1f} deg" if t >= 0.01 else " (vertical)"))
             out.append(f"pose while holding noise {1e3 * self.pose_noise_mm:.1f} um, drift "
                        f"{1e3 * self.pose_drift_mm:.1f} um")
         if b:

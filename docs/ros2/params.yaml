@@ -1,0 +1,21 @@
+# Parameters of the pegtube action node: pegtube ros2-serve --params-file docs/ros2/params.yaml
+# Every field of pegtube.robots.ros2.Ros2Config (lengths mm, angles deg, times s).
+pegtube:
+  ros__parameters:
+    action_name: insert
+    pose_topic: /pegtube/tcp_pose          # geometry_msgs/PoseStamped: the TCP (peg cap centre) in base_frame
+    wrench_topic: /pegtube/wrench          # geometry_msgs/WrenchStamped, in base_frame or tool_frame
+    target_topic: /pegtube/target_pose     # geometry_msgs/PoseStamped: the Cartesian controller's target
+    base_frame: base_link
+    tool_frame: tool0
+    rate_hz: 83.333                        # the target's rate (the controller's cycle)
+    vertical_quat_xyzw: [1.0, 0.0, 0.0, 0.0]   # TCP orientation with the peg vertical (tool down)
+    force_sign: 1.0
+    reliable: true
+    qos_depth: 10
+    timeout_s: 0.5
+    connect_timeout_s: 10.0
+    max_step_mm: 0.5
+    max_speed_mm_s: 50.0
+    max_tilt_deg: 20.0
+    workspace_mm: 60.0

@@ -1,0 +1,6 @@
+cmake_minimum_required(VERSION 3.16)
+project(pegtube_interfaces)
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+rosidl_generate_interfaces(${PROJECT_NAME} "action/Insert.action" DEPENDENCIES action_msgs)
+ament_package()

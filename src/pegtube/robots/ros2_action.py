@@ -1,0 +1,228 @@
+"""pegtube's search-and-insert as a ROS 2 action: ``pegtube_interfaces/action/Insert``.
+
+The node (``pegtube ros2-serve``) offers the action ``insert`` (its name is the ``action_name``
+parameter). A goal carries the procedure as a cell-file fragment in TOML (``[parts]``, ``[search]``
+with ``[search.safety]``, exactly as in a cell file: validated the same way); the robot's topics,
+frames and limits are the node's parameters (every field of :class:`pegtube.robots.ros2.Ros2Config`,
+from ``--ros-args --params-file params.yaml`` or ``-p name:=value``). One goal runs at a time;
+another is rejected while it runs.
+
+Feedback, at about 5 Hz: the phase, the robot time, the force and height now, and the depth
+profile of the rotation so far. The result: ``success`` (only with the proof of insertion), the
+outcome, the fault class, the hole direction, the robot time, the peak force, and the whole
+:class:`pegtube.control.EpisodeResult` as JSON (without the trace). A cancel stops the episode at
+the next cycle; the peg is retracted and the goal ends canceled with that outcome.
+
+The episode runs in a worker thread with its own ROS 2 context (the :class:`Ros2Robot`); the
+action server's single-threaded executor stays free for cancels while it runs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import threading
+import time
+import tomllib
+from dataclasses import fields
+from typing import Any
+
+from pegtube.control.robot import RobotError
+from pegtube.errors import PegtubeError
+from pegtube.robots.ros2 import Ros2Config, require_rclpy
+
+FEEDBACK_PERIOD_S = 0.2
+
+
+class Cancelled(RobotError):
+    """The action client cancelled the goal (raised once in the robot's cycle; then it retracts)."""
+
+
+def cell_from_goal(cell_toml: str, robot: Ros2Config) -> Any:
+    """The cell of a goal: its ``[parts]`` and ``[search]`` with the node's robot configuration."""
+    from pegtube.robots.cellfile import cell_from_mapping
+
+    try:
+        data = tomllib.loads(cell_toml)
+    except tomllib.TOMLDecodeError as exc:
+        raise PegtubeError(f"goal: cell_toml is not valid TOML ({exc})") from None
+    if "robot" in data:
+        raise PegtubeError(
+            "goal: cell_toml must not have a [robot] table: the robot is the node's (its parameters)"
+        )
+    data["robot"] = {"kind": "ros2", **{f.name: getattr(robot, f.name) for f in fields(robot)}}
+    return cell_from_mapping(data, "goal")
+
+
+class InsertActionNode:
+    """The action server node. ``robot`` defaults come from the node's parameters."""
+
+    def __init__(
+        self, args: list[str] | None = None, node_name: str = "pegtube", action_name: str = "insert"
+    ) -> None:
+        rclpy = require_rclpy()
+        from rclpy.action import ActionServer, CancelResponse, GoalResponse
+        from rclpy.executors import SingleThreadedExecutor
+
+        try:
+            from pegtube_interfaces.action import Insert
+        except ImportError:
+            raise PegtubeError(
+                "the action type pegtube_interfaces/action/Insert is not built: run "
+                "scripts/build_ros2_interfaces.sh (make test does)"
+            ) from None
+        self._Insert = Insert
+        self._ctx = rclpy.Context()
+        rclpy.init(context=self._ctx, args=args)
+        self.node = rclpy.create_node(node_name, context=self._ctx)
+        defaults = Ros2Config()
+        for f in fields(Ros2Config):
+            v = getattr(defaults, f.name)
+            self.node.declare_parameter(f.name, list(v) if isinstance(v, tuple) else v)
+        self.node.declare_parameter("action_name", action_name)
+        self._busy = threading.Lock()
+        self._server = ActionServer(
+            self.node,
+            Insert,
+            self.node.get_parameter("action_name").value,
+            self._execute,
+            goal_callback=lambda goal: GoalResponse.REJECT if self._busy.locked() else GoalResponse.ACCEPT,
+            cancel_callback=lambda handle: CancelResponse.ACCEPT,
+        )
+        self._exec = SingleThreadedExecutor(context=self._ctx)
+        self._exec.add_node(self.node)
+
+    def robot_config(self) -> Ros2Config:
+        """The node's parameters as a validated :class:`Ros2Config`."""
+        kw: dict[str, Any] = {}
+        for f in fields(Ros2Config):
+            v = self.node.get_parameter(f.name).value
+            kw[f.name] = tuple(v) if isinstance(v, list | tuple) else v
+        return Ros2Config.from_mapping(kw, "parameters")
+
+    # --- the goal ------------------------------------------------------------------------------
+    async def _execute(self, goal_handle: Any) -> Any:
+        from rclpy.task import Future
+
+        done: Future = Future(executor=self._exec)
+        box: dict[str, Any] = {}
+
+        def work() -> None:
+            with self._busy:
+                try:
+                    box["result"] = self._run(goal_handle)
+                except BaseException as exc:  # reported in the result, never lost
+                    box["error"] = exc
+            done.set_result(True)
+
+        threading.Thread(target=work, name="pegtube-episode", daemon=True).start()
+        await done
+        result = self._Insert.Result()
+        if "error" in box:
+            exc = box["error"]
+            result.success, result.outcome, result.fault = False, str(exc), "bad-input"
+            result.hole_direction_deg = math.nan
+            goal_handle.abort()
+            return result
+        res, cancelled = box["result"]
+        result.success = bool(res.success)
+        result.outcome = res.outcome
+        result.fault = res.fault or ""
+        hd = res.hole_direction_deg
+        result.hole_direction_deg = float(hd) if hd is not None else math.nan
+        result.robot_time_s = float(res.robot_time_s)
+        result.peak_force_n = float(res.peak_force_n)
+        result.result_json = json.dumps(res.to_dict(with_trace=False), default=str)
+        if cancelled:
+            goal_handle.canceled()
+        elif res.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _run(self, goal_handle: Any) -> tuple[Any, bool]:
+        from pegtube.control import InsertionController
+        from pegtube.control.motion import PHASE_IDS
+        from pegtube.robots.cellfile import open_robot
+
+        cell = cell_from_goal(goal_handle.request.cell_toml, self.robot_config())
+        state = {"cancel_raised": False, "next_feedback": 0.0}
+        rotate_id = float(PHASE_IDS["rotate"])
+        with open_robot(cell) as robot:
+            ctrl = InsertionController(
+                robot,
+                cell.peg,
+                cell.tube,
+                cell.insertion,
+                log=lambda msg: self.node.get_logger().info(msg),
+                strategy=cell.make_strategy(),
+            )
+
+            def on_cycle() -> None:
+                if goal_handle.is_cancel_requested and not state["cancel_raised"]:
+                    state["cancel_raised"] = True
+                    raise Cancelled("cancelled by the action client")
+                now = time.monotonic()
+                if now < state["next_feedback"]:
+                    return
+                state["next_feedback"] = now + FEEDBACK_PERIOD_S
+                m = ctrl.motion
+                tr = m.trace
+                fb = self._Insert.Feedback()
+                fb.phase = m.phase.value
+                if tr["time_s"]:
+                    fb.robot_time_s, fb.fz_n = tr["time_s"][-1], tr["fz_filtered_n"][-1]
+                    fb.z_mm = tr["z_mm"][-1]
+                    surf = m.surface_z_mm if m.surface_z_mm is not None else 0.0
+                    rows = [k for k, ph in enumerate(tr["phase"]) if ph == rotate_id]
+                    fb.alpha_deg = [float(tr["azimuth_deg"][k]) for k in rows]
+                    fb.depth_mm = [float(tr["z_mm"][k] - surf) for k in rows]
+                goal_handle.publish_feedback(fb)
+
+            robot.on_cycle = on_cycle  # type: ignore[attr-defined]  # a Ros2Robot (kind = ros2)
+            res = ctrl.run()
+        if state["cancel_raised"]:
+            res.outcome = f"cancelled by the action client ({res.outcome})"
+        return res, bool(state["cancel_raised"])
+
+    # --- running ---------------------------------------------------------------------------------
+    def spin(self, max_seconds: float | None = None) -> None:
+        deadline = math.inf if max_seconds is None else time.monotonic() + max_seconds
+        while self._ctx.ok() and time.monotonic() < deadline:
+            self._exec.spin_once(timeout_sec=0.1)
+
+    def close(self) -> None:
+        self._server.destroy()
+        self._exec.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self._ctx.ok():
+            self._ctx.shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pegtube ros2-serve [--max-seconds S] [--ros-args ...]``."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    max_seconds = None
+    if "--max-seconds" in args:
+        i = args.index("--max-seconds")
+        max_seconds = float(args[i + 1])
+        del args[i : i + 2]
+    node = InsertActionNode(args=["pegtube", *args])
+    node.robot_config()  # bad parameters: one line now, not at the first goal
+    print(
+        f"pegtube action server: {node.node.get_fully_qualified_name()} offers "
+        f"{node.node.get_parameter('action_name').value}",
+        flush=True,
+    )
+    try:
+        node.spin(max_seconds)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.close()
+    return 0
+
+
+__all__ = ["Cancelled", "InsertActionNode", "cell_from_goal", "main"]

@@ -1,0 +1,366 @@
+"""ROS 2: the topics adapter against a node that plays the robot, and the action node with a client.
+
+Every process here runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (checked), its own
+``ROS_DOMAIN_ID`` and ``ROS_LOG_DIR``; every process has a deadline and is killed after it.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy", reason="the ros2 extra is part of make test's environment")
+
+import pegtube as pt
+from pegtube.control import InsertionConfig, InsertionController, ToolPose
+from pegtube.robots.ros2 import Ros2Config, Ros2Robot, fill_pose_msg, tool_pose_from_msg
+
+PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
+FIG5 = (-7.53, -7.2)
+CFG = Ros2Config(timeout_s=3.0)  # a loaded 2-core CI host: generous deadlines, same logic
+GOAL_TOML = """
+[parts]
+peg_radius_mm = 9.42
+inner_radius_mm = 9.70
+outer_radius_mm = 12.65
+[search]
+tilt_deg = 7.5
+surface_z_mm = 0.0
+"""
+
+
+@pytest.fixture(autouse=True)
+def localhost_dds(monkeypatch, tmp_path):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(60 + os.getpid() % 40))
+    monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "roslog"))
+    monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
+    yield
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+
+
+class Proc:
+    """A child process with a deadline; killed (not only terminated: rclpy catches SIGTERM)."""
+
+    def __init__(self, *args, ready="ready"):
+        assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"  # DDS stays on this machine
+        self.p = subprocess.Popen(
+            [sys.executable, *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=dict(os.environ),
+        )
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            line = self.p.stdout.readline()
+            if ready in line:
+                return
+            if self.p.poll() is not None:
+                raise AssertionError(f"{args} exited: {self.p.stderr.read()}")
+        raise AssertionError(f"{args} not ready within 60 s")
+
+    def close(self):
+        if self.p.poll() is None:
+            self.p.terminate()
+            try:
+                self.p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait(timeout=5)
+        err = self.p.stderr.read() if self.p.stderr else ""
+        for stream in (self.p.stdout, self.p.stderr):
+            if stream:
+                stream.close()
+        return err
+
+
+def cell_node(*extra):
+    return Proc("-m", "pegtube.robots.ros2_peer", "--offset", *map(str, FIG5), "--max-seconds", "240", *extra)
+
+
+def test_pose_conversion_is_exact_and_rep103():
+    from geometry_msgs.msg import Pose
+    from scipy.spatial.transform import Rotation
+
+    R_vert = Rotation.from_quat([1.0, 0.0, 0.0, 0.0]).as_matrix()  # tool pointing down
+    for tp in (ToolPose(12.5, -3.25, 401.0, 0.0, 0.0), ToolPose(-7.53, -7.2, 1.2, 7.5, 223.0)):
+        msg = Pose()
+        fill_pose_msg(msg, tp, R_vert)
+        assert msg.position.z == pytest.approx(tp.z_mm / 1000.0)  # metres on the wire
+        back = tool_pose_from_msg(msg, R_vert)
+        assert (back.x_mm, back.y_mm, back.z_mm) == pytest.approx((tp.x_mm, tp.y_mm, tp.z_mm), abs=1e-9)
+        assert back.tilt_deg == pytest.approx(tp.tilt_deg, abs=1e-9)
+        if tp.tilt_deg:
+            assert back.azimuth_deg == pytest.approx(tp.azimuth_deg, abs=1e-9)
+        # the tool's z axis (REP 103 quaternion x y z w) points down, leaning toward the azimuth
+        q = msg.orientation
+        axis = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()[:, 2]
+        t, a = math.radians(tp.tilt_deg), math.radians(tp.azimuth_deg)
+        np.testing.assert_allclose(
+            -axis, [math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), math.cos(t)], atol=1e-9
+        )
+
+
+def test_fig5_episode_through_ros2_is_the_simulated_one():
+    from pegtube.sim import run_episode
+
+    node = cell_node()
+    try:
+        with Ros2Robot(CFG) as robot:
+            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
+    finally:
+        node.close()
+    direct = run_episode(PEG, TUBE, FIG5, seed=0)
+    assert res.success and res.evidence["proven"], res.outcome
+    assert direct.success
+    assert abs(res.hole_direction_deg - direct.hole_direction_deg) < 0.05
+    assert res.robot_time_s == pytest.approx(direct.robot_time_s, abs=0.013)
+
+
+def test_a_wrench_in_the_tool_frame_is_turned_to_the_base():
+    node = cell_node("--wrench-frame", "tool")
+    try:
+        with Ros2Robot(CFG) as robot:
+            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
+    finally:
+        node.close()
+    assert res.success, res.outcome
+
+
+def test_a_stale_wrench_stamp_is_a_sensor_fault():
+    node = cell_node("--freeze-wrench-after", "3.0")
+    try:
+        with Ros2Robot(CFG) as robot:
+            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
+    finally:
+        node.close()
+    assert not res.success and res.fault == "sensor-fault", res.outcome
+    assert "old" in res.outcome and res.robot_time_s < 4.0
+    assert res.phases[-1].name == "retract"
+
+
+def test_a_nan_wrench_stops_within_a_cycle():
+    node = cell_node("--nan-wrench-after", "3.0")
+    try:
+        with Ros2Robot(CFG) as robot:
+            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
+    finally:
+        node.close()
+    assert not res.success and res.fault == "robot-error", res.outcome
+    assert "non-finite wrench" in res.outcome
+    trace_t = np.asarray(res.trace["time_s"])
+    assert trace_t.max() < 3.0 + 0.012 + 1e-6  # not one control cycle on a NaN
+
+
+class Impostor:
+    """Another node publishing a pose on the driver's topic (a bag, a second driver, a test rig)."""
+
+    def __init__(self, topic="/pegtube/tcp_pose"):
+        import rclpy
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("impostor", context=self.ctx)
+        pub = self.node.create_publisher(PoseStamped, topic, 10)
+
+        def tick():
+            msg = PoseStamped()
+            msg.header.frame_id = "base_link"
+            msg.header.stamp.sec = 10**6  # "newer" than anything the driver stamps
+            msg.pose.position.z = 0.5
+            msg.pose.orientation.x = 1.0
+            pub.publish(msg)
+
+        self.node.create_timer(0.01, tick)
+        self.exec = SingleThreadedExecutor(context=self.ctx)
+        self.exec.add_node(self.node)
+        self.stop = False
+
+        def spin():
+            while not self.stop and self.ctx.ok():
+                self.exec.spin_once(timeout_sec=0.05)
+
+        self.thread = threading.Thread(target=spin, daemon=True)
+        self.thread.start()
+
+    def close(self):
+        self.stop = True
+        self.thread.join(timeout=5)
+        self.exec.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.ctx.shutdown()
+
+
+def test_a_second_pose_publisher_is_refused_at_connect_and_while_running():
+    from pegtube.robots.ros2 import Ros2Error
+
+    node = cell_node()
+    imp = Impostor()
+    try:
+        time.sleep(1.0)  # discovery on localhost
+        with pytest.raises(Ros2Error, match="2 publishers on /pegtube/tcp_pose"):
+            Ros2Robot(CFG)
+    finally:
+        imp.close()
+    try:
+        time.sleep(1.0)  # the impostor's departure is discovered too
+        with Ros2Robot(CFG) as robot:
+            ctl = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+            state = {"n": 0, "imp": None}
+
+            def arrive():  # the impostor starts publishing mid-episode
+                state["n"] += 1
+                if state["n"] == 150:
+                    state["imp"] = Impostor()
+
+            robot.on_cycle = arrive
+            try:
+                res = ctl.run()
+            finally:
+                if state["imp"] is not None:
+                    state["imp"].close()
+    finally:
+        node.close()
+    assert not res.success and res.fault == "robot-error", res.outcome
+    assert "publishers on /pegtube/tcp_pose" in res.outcome or "stamp jumped" in res.outcome
+    z = np.asarray(res.trace["z_mm"])
+    assert np.all(np.isfinite(z)) and z.max() < 20.0  # the impostor's z = 500 mm was never used
+
+
+class Client:
+    """An action client in its own context (the test is the user's program)."""
+
+    def __init__(self):
+        import rclpy
+        from pegtube_interfaces.action import Insert
+        from rclpy.action import ActionClient
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.Insert = Insert
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("pegtube_test_client", context=self.ctx)
+        self.exec = SingleThreadedExecutor(context=self.ctx)
+        self.exec.add_node(self.node)
+        self.client = ActionClient(self.node, Insert, "insert")
+        assert self.client.wait_for_server(timeout_sec=30.0)
+        self.feedback = []
+
+    def spin_until(self, future, seconds):
+        deadline = time.monotonic() + seconds
+        while not future.done() and time.monotonic() < deadline:
+            self.exec.spin_once(timeout_sec=0.05)
+        assert future.done(), "no answer in time"
+        return future.result()
+
+    def send(self, toml):
+        goal = self.Insert.Goal()
+        goal.cell_toml = toml
+        fut = self.client.send_goal_async(goal, feedback_callback=lambda m: self.feedback.append(m.feedback))
+        handle = self.spin_until(fut, 30)
+        assert handle.accepted
+        return handle
+
+    def close(self):
+        self.client.destroy()
+        self.exec.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.ctx.shutdown()
+
+
+def serve():
+    return Proc(
+        "-m",
+        "pegtube.cli",
+        "ros2-serve",
+        "--max-seconds",
+        "240",
+        "-p",
+        "timeout_s:=3.0",
+        ready="offers insert",
+    )
+
+
+def test_the_action_inserts_with_feedback_and_says_why_a_goal_is_bad():
+    from action_msgs.msg import GoalStatus
+
+    node, server = cell_node(), serve()
+    client = Client()
+    try:
+        bad = client.send(GOAL_TOML.replace("tilt_deg = 7.5", "tilt_deg = '7.5'"))
+        res = client.spin_until(bad.get_result_async(), 60)
+        assert res.status == GoalStatus.STATUS_ABORTED and not res.result.success
+        assert "goal: [search]" in res.result.outcome
+        assert "tilt_deg='7.5' is not a number" in res.result.outcome
+        handle = client.send(GOAL_TOML)
+        res = client.spin_until(handle.get_result_async(), 180)
+    finally:
+        client.close()
+        server.close()
+        node.close()
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.outcome
+    r = res.result
+    assert r.success and r.outcome.startswith("inserted") and abs(r.hole_direction_deg - 44.0) < 1.0
+    full = json.loads(r.result_json)
+    assert full["evidence"]["proven"] and full["phases"][-1]["name"] == "verify"
+    phases = [f.phase for f in client.feedback]
+    assert {"descend", "rotate", "insert"} <= set(phases)
+    last_rot = [f for f in client.feedback if f.phase == "rotate"][-1]
+    assert len(last_rot.alpha_deg) == len(last_rot.depth_mm) > 100  # the profile so far
+    assert 0.2 < min(last_rot.depth_mm) < 1.4
+
+
+def test_a_cancelled_goal_stops_and_retracts():
+    from action_msgs.msg import GoalStatus
+
+    node, server = cell_node(), serve()
+    client = Client()
+    try:
+        handle = client.send(GOAL_TOML)
+        deadline = time.monotonic() + 120
+        while not any(f.phase == "rotate" for f in client.feedback) and time.monotonic() < deadline:
+            client.exec.spin_once(timeout_sec=0.05)
+        client.spin_until(handle.cancel_goal_async(), 30)
+        res = client.spin_until(handle.get_result_async(), 60)
+    finally:
+        client.close()
+        server.close()
+        node.close()
+    assert res.status == GoalStatus.STATUS_CANCELED
+    assert not res.result.success and "cancelled by the action client" in res.result.outcome
+    full = json.loads(res.result.result_json)
+    assert full["phases"][-1]["name"] == "retract"
+    assert full["phases"][-2]["name"] == "rotate"  # it stopped where it was
+
+
+def test_a_cell_file_with_kind_ros2_dry_runs_from_the_cli(tmp_path):
+    f = tmp_path / "cell.toml"
+    f.write_text('[robot]\nkind = "ros2"\ntimeout_s = 3.0\n' + GOAL_TOML)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pegtube.cli", "insert", "--config", str(f), "--dry-run", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rec = json.loads(proc.stdout)
+    assert rec["success"] and rec["extra"]["dry_run_truly_inserted"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[robot]\nkind = "ros2"\npose_topic = "/a"\nwrench_topic = "/a"\n' + GOAL_TOML)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pegtube.cli", "insert", "--config", str(bad), "--dry-run"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "three different topics" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
