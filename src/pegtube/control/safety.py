@@ -48,7 +48,9 @@ def check_wrench_finite(w: Wrench, what: str = "F/T reading") -> None:
 
 def axis_angle_deg(a: ToolPose, b: ToolPose) -> float:
     """Angle between the peg axes of two poses [deg]."""
-    c = float(np.dot(tool_axis(a.tilt_deg, a.azimuth_deg), tool_axis(b.tilt_deg, b.azimuth_deg)))
+    ta, tb = math.radians(a.tilt_deg), math.radians(b.tilt_deg)  # the spherical law of cosines
+    c = math.cos(ta) * math.cos(tb) + math.sin(ta) * math.sin(tb) * math.cos(
+        math.radians(a.azimuth_deg - b.azimuth_deg))
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
