@@ -82,10 +82,10 @@ def brute_depth(cx, cy, alpha, theta, r, r1, r2, height):
         y = cy + s_ * sa + t_ * ca
         z = -r * st * np.cos(phi)
         rho = np.hypot(x, y)
-        ground = np.where((rho >= r1) & (rho <= r2), 0.0, -height)
+        ground = np.where((rho >= r1) & (rho <= r2), 0.0, -height)  # r2 = inf: a plate
         return ground - z
 
-    cands = [_zoom_max(circle(r1), [-np.pi], [np.pi]),
-             _zoom_max(circle(r2), [-np.pi], [np.pi]),
-             _zoom_max(rim, [-np.pi], [np.pi])]
+    cands = [_zoom_max(circle(r1), [-np.pi], [np.pi]), _zoom_max(rim, [-np.pi], [np.pi])]
+    if np.isfinite(r2):  # a plate has no outer edge
+        cands.append(_zoom_max(circle(r2), [-np.pi], [np.pi]))
     return max(cands)

@@ -21,6 +21,11 @@ def test_bad_tube():
         pt.Tube(12.0, 10.0)
     with pytest.raises(pt.PegtubeError, match="height_mm=inf"):
         pt.Tube(9.7, 12.65, float("inf"))
+    for bad, match in ((float("nan"), "outer_radius_mm=nan"), (float("-inf"), "outer_radius_mm=-inf"),
+                       ("wide", "not a number"), (-3.0, "outer_radius_mm=-3.0")):
+        with pytest.raises(pt.PegtubeError, match=match):
+            pt.Tube(9.7, bad)
+    assert pt.Tube(9.7, None).is_plate and pt.Tube(9.7, float("inf")).outer_radius_mm is None
 
 
 def test_bad_profile_inputs():

@@ -138,3 +138,45 @@ def test_near_critical_offsets_tiny_tilts_and_tight_clearances_match_brute_force
         cx, cy = d * np.cos(ph), d * np.sin(ph)
         got, _ = K.exact_depth(cx, cy, a, th, r, r1, r2, 40.0)
         assert abs(got - brute_depth(cx, cy, a, th, r, r1, r2, 40.0)) < 1e-6, (r, r1, r2, th, cx, cy, a)
+
+
+def test_a_hole_in_a_plate_matches_brute_force_and_has_no_outer_contact():
+    """Tube(R1, None): the exact kernel at R2 = inf against the reference without an outer edge."""
+    rng = np.random.default_rng(1212)
+    seen = set()
+    for _ in range(200):
+        r = rng.uniform(2, 50)
+        r1 = r + rng.uniform(0.01, 3)
+        th = np.deg2rad(rng.choice([0.0, rng.uniform(0, 30), rng.uniform(0, 2)]))
+        # near the axis, near the capture range R1 + r cos(t), and anywhere out to twice it
+        base = rng.choice([0.0, r1 - r, r1 + r * np.cos(th), rng.uniform(0, 2 * (r1 + r))])
+        d = abs(base + rng.normal(0, 0.05))
+        ph = rng.uniform(0, 2 * np.pi)
+        a = rng.choice([ph, ph + np.pi, rng.uniform(0, 2 * np.pi)])
+        cx, cy = d * np.cos(ph), d * np.sin(ph)
+        tube = pt.Tube(r1, None, 40.0)
+        got = pt.depth_profile(pt.Peg(r), tube, np.rad2deg(th), (cx, cy), [np.rad2deg(a)])
+        ref = brute_depth(cx, cy, a, th, r, r1, np.inf, 40.0)
+        assert abs(got.depth_mm[0] - ref) < 1e-6, (r, r1, th, cx, cy, a)
+        seen.add(got.contact[0])
+    assert not {s for s in seen if "outer" in s}
+    assert {"rim-face", "rim-inner-edge", "side-inner-edge"} <= seen
+
+
+def test_plate_profile_has_one_minimum_pointing_to_the_hole_up_to_the_capture_range():
+    peg, plate = PAPER_PEG, pt.Tube.plate(9.70, 40.0)
+    assert plate.is_plate and plate.outer_radius_mm is None and pt.Tube(9.7, float("inf")).is_plate
+    so = pt.safe_offset(peg, plate, 7.5)
+    assert np.isnan(so.paper_mm)
+    assert so.exact_mm == pytest.approx(9.70 + 9.42 * np.cos(np.deg2rad(7.5)), abs=1e-12)
+    a = np.arange(0.0, 360.0, 0.25)
+    for d in (1.0, 9.42, 15.0, so.exact_mm - 0.05):  # beyond R2 + r of the paper's tube: a plate goes on
+        z = pt.depth_profile(peg, plate, 7.5, (-d, 0.0), a).depth_mm  # the hole lies at alpha = 0
+        k = int(np.argmin(z))
+        assert min(abs(a[k]), abs(a[k] - 360.0)) < 0.3, d
+        assert z.max() - z[k] > 1e-4
+    flat = pt.depth_profile(peg, plate, 7.5, (-(so.exact_mm + 0.05), 0.0), a).depth_mm
+    assert np.ptp(flat) < 1e-12  # beyond the capture range it says nothing
+    # the same peg on the paper's tube at 15 mm: the deepest point is the outer rim's, not the hole's
+    z = pt.depth_profile(peg, PAPER_TUBE, 7.5, (-15.0, 0.0), a).depth_mm
+    assert abs(a[int(np.argmin(z))] - 180.0) < 30.0

@@ -43,7 +43,9 @@ class CampaignSpec:
             runs once per strategy and fault class.
         peg_radius_mm: peg radius r (range allowed).
         clearance_mm: radial clearance R1 - r (range allowed).
-        wall_mm: tube wall R2 - R1.
+        wall_mm: tube wall R2 - R1 (not used with ``plate``).
+        plate: holes in a plate (no outer rim) instead of tubes; ``outer_radius_mm`` of the
+            trials is ``inf``.
         tube_height_mm: tube height H.
         tilt_deg: search tilt (range allowed).
         offset_frac: start offset distance as a fraction of r, drawn in this range (random
@@ -62,6 +64,7 @@ class CampaignSpec:
     peg_radius_mm: float | tuple[float, float] = (9.0, 9.0)
     clearance_mm: float | tuple[float, float] = (0.10, 0.10)
     wall_mm: float = 3.0
+    plate: bool = False
     tube_height_mm: float = 40.0
     tilt_deg: float | tuple[float, float] = (7.5, 7.5)
     offset_frac: float | tuple[float, float] = (0.0, 1.2)
@@ -113,6 +116,7 @@ class CampaignSpec:
         check_number("tube_height_mm", self.tube_height_mm, lo=5.0, hi=_BOUNDS["tube_height_mm"][1])
         check_number("friction", self.friction, lo=0.0, hi=2.0)
         check_bool("ideal", self.ideal)
+        check_bool("plate", self.plate)
         check_choice("method", self.method, ("auto", "argmin", "cusp", "fit", "particle"))
         reach = self.range_of("offset_frac")[1] * self.range_of("peg_radius_mm")[1]
         if reach > _MAX_START_MM:
@@ -164,7 +168,7 @@ class TrialSpec:
     seed: int
     peg_radius_mm: float
     inner_radius_mm: float
-    outer_radius_mm: float
+    outer_radius_mm: float  # inf: a hole in a plate
     tube_height_mm: float
     tilt_deg: float
     offset_x_mm: float
@@ -201,7 +205,8 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
         repeat = float(rng.uniform(*spec.range_of("repeatability_mm")))
         for f in spec.faults:
             for s in spec.strategies:
-                out.append(TrialSpec(i, s, seed, r, r + c, r + c + spec.wall_mm, spec.tube_height_mm,
+                outer = math.inf if spec.plate else r + c + spec.wall_mm
+                out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f))
     return out

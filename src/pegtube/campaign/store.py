@@ -49,8 +49,10 @@ def lock_path(results: Path) -> Path:
     return results.with_name(results.name + ".lock")
 
 
-def _fmt(v: Any) -> str:
+def _fmt(col: str, v: Any) -> str:
     if isinstance(v, float):
+        if col == "outer_radius_mm" and v == math.inf:
+            return "inf"  # a hole in a plate
         return "" if not math.isfinite(v) else repr(v)
     return str(v)
 
@@ -170,7 +172,7 @@ class ResultStore:
     def append(self, row: dict[str, Any]) -> None:
         """Write one row and force it to disk (a one-line error if the disk refuses)."""
         buf = io.StringIO()
-        csv.writer(buf).writerow([_fmt(row.get(c, "")) for c in COLUMNS])
+        csv.writer(buf).writerow([_fmt(c, row.get(c, "")) for c in COLUMNS])
         try:
             with open(self.path, "a", newline="") as fh:
                 fh.write(buf.getvalue())

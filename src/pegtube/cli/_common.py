@@ -83,8 +83,11 @@ def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = Tr
     g.add_argument("--peg-radius", type=finite, required=required, metavar="MM", help="peg radius r")
     g.add_argument("--inner-radius", type=finite, required=required, metavar="MM",
                    help="tube inner radius R1")
-    g.add_argument("--outer-radius", type=finite, required=required, metavar="MM",
-                   help="tube outer radius R2")
+    outer = g.add_mutually_exclusive_group(required=required)
+    outer.add_argument("--outer-radius", type=finite, metavar="MM", help="tube outer radius R2")
+    outer.add_argument("--plate", action="store_true",
+                       help="a hole in a plate (no outer rim) in place of a tube; "
+                            "--tube-height is its thickness")
     g.add_argument("--tube-height", type=finite, default=40.0, metavar="MM", help="tube height H")
     if tilt:
         g.add_argument("--tilt", type=finite, required=required, metavar="DEG",
@@ -95,7 +98,8 @@ def parts(args: argparse.Namespace) -> tuple[Any, Any]:
     from pegtube.geometry import Peg, Tube
 
     return Peg(radius_mm=args.peg_radius), Tube(
-        inner_radius_mm=args.inner_radius, outer_radius_mm=args.outer_radius, height_mm=args.tube_height)
+        inner_radius_mm=args.inner_radius, outer_radius_mm=None if args.plate else args.outer_radius,
+        height_mm=args.tube_height)
 
 
 def output_path(path: str | None, suffixes: tuple[str, ...], what: str) -> Path | None:

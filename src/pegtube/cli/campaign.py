@@ -30,6 +30,8 @@ def register(sub: Any) -> None:
                     help="tube inner radius R1, with one --peg-radius (instead of --clearance)")
     cp.add_argument("--outer-radius", type=finite, metavar="MM",
                     help="tube outer radius R2, with --inner-radius (instead of --wall)")
+    cp.add_argument("--plate", action="store_true",
+                    help="holes in a plate (no outer rim) instead of tubes (no --wall/--outer-radius)")
     cp.add_argument("--tilt", type=finite, nargs="+", metavar="DEG", help="value or LOW HIGH (default 7.5)")
     cp.add_argument("--offset-frac", type=finite, nargs="+", metavar="F",
                     help="start offset / peg radius: value or LOW HIGH (default 0 1.2)")
@@ -79,6 +81,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability}
     base.update({k: v for k, v in over.items() if v is not None})
     _radii(args, base)
+    if args.plate:
+        if args.wall is not None or args.outer_radius is not None:
+            raise PegtubeError("--plate has no outer rim: remove --wall/--outer-radius")
+        base["plate"] = True
     if args.ideal:
         base["ideal"] = True
     spec = CampaignSpec.from_mapping(base)

@@ -64,8 +64,8 @@ def cmd_profile(args: argparse.Namespace) -> int:
             other = depth_profile(peg, tube, args.tilt, args.offset, step_deg=args.step, model="paper")
         exact = p if args.model == "exact" else depth_profile(peg, tube, args.tilt, args.offset,
                                                               step_deg=args.step)
-        title = (f"r={peg.radius_mm:g} R1={tube.inner_radius_mm:g} R2={tube.outer_radius_mm:g} "
-                 f"mm, tilt {args.tilt:g}°, offset ({args.offset[0]:g}, {args.offset[1]:g}) mm")
+        title = (f"r={peg.radius_mm:g} mm, {tube.describe()}, tilt {args.tilt:g}°, "
+                 f"offset ({args.offset[0]:g}, {args.offset[1]:g}) mm")
         save(profile_figure(exact, other, title=title, hole_direction_deg=hole), plot_path)
     if args.json:
         print(json.dumps({"alpha_deg": p.alpha_deg.tolist(),
@@ -85,8 +85,12 @@ def cmd_safe_offset(args: argparse.Namespace) -> int:
 
     peg, tube = parts(args)
     s = safe_offset(peg, tube, args.tilt)
-    if args.json:
-        print(json.dumps({"paper_mm": s.paper_mm, "exact_mm": s.exact_mm}))
+    if args.json:  # null where there is no such offset (JSON has no NaN)
+        print(json.dumps({k: (v if math.isfinite(v) else None) for k, v in
+                          (("paper_mm", s.paper_mm), ("exact_mm", s.exact_mm))} | {"plate": tube.is_plate}))
+    elif tube.is_plate:
+        print("safe offset, paper eq. (20): none (it needs an outer rim; a plate has one minimum)")
+        print(f"capture range, exact model:  {s.exact_mm:.4f} mm (beyond it the profile is flat)")
     else:
         print(f"safe offset, paper eq. (20): {s.paper_mm:.4f} mm")
         print(f"safe offset, exact model:    {s.exact_mm:.4f} mm")

@@ -125,8 +125,10 @@ def cell_from_args(args: argparse.Namespace) -> Any:
             raise PegtubeError(f"--config replaces the link and part flags; remove --{flag}"
                                if used else "--config replaces --touch-off: set touch_off in the file")
         return load_cell(args.config)
-    needed = ("robot", "peg_radius", "inner_radius", "outer_radius", "tilt")
+    needed = ("robot", "peg_radius", "inner_radius", "tilt")
     missing = [f"--{f.replace('_', '-')}" for f in needed if getattr(args, f, None) is None]
+    if args.outer_radius is None and not args.plate:
+        missing.append("--outer-radius (or --plate)")
     if missing:
         raise PegtubeError(f"give --config CELL.toml, or the flags {', '.join(missing)}")
     if args.surface_z is None and not args.touch_off:
@@ -156,7 +158,8 @@ def cell_from_args(args: argparse.Namespace) -> Any:
         search["surface_z_mm"] = args.surface_z
     data: dict[str, Any] = {"robot": robot, "parts": {
         "peg_radius_mm": args.peg_radius, "inner_radius_mm": args.inner_radius,
-        "outer_radius_mm": args.outer_radius, "tube_height_mm": args.tube_height}, "search": search}
+        **({"plate": True} if args.plate else {"outer_radius_mm": args.outer_radius}),
+        "tube_height_mm": args.tube_height}, "search": search}
     if args.ft != "robot":
         ft: dict[str, Any] = {"kind": "ati" if args.ft == "netft" else args.ft, "host": args.ft_host,
                               "port": args.ft_port, "rate_hz": args.ft_rate}

@@ -681,9 +681,9 @@ class MotionLayer:
     def advance(self, direction_deg: float, distance_mm: float | None = None) -> bool:
         """Slide the straight peg toward the hole under force control until the force drops.
 
-        Returns False after the paper's check (moved more than the peg radius, or past a fitted
-        position, without finding the hole). With an estimated ``distance_mm`` the peg moves fast
-        to just short of it, then creeps.
+        Returns False after the paper's check (moved more than the peg radius, R1 + r for a plate,
+        or past a fitted position, without finding the hole). With an estimated ``distance_mm``
+        the peg moves fast to just short of it, then creeps.
         """
         cfg = self.cfg
         self.begin(Phase.ADVANCE)
@@ -696,7 +696,10 @@ class MotionLayer:
         ux, uy = math.cos(phi), math.sin(phi)
         clearance = self.tube.inner_radius_mm - self.peg.radius_mm
         fast_mm = max(0.0, distance_mm - 3.0 * clearance - 0.3) if distance_mm is not None else 0.0
-        limit = max(self.peg.radius_mm, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
+        # the paper's check: more than a peg radius (a plate has no outer rim, so the profile finds
+        # holes out to its capture range R1 + r cos(tilt): that far)
+        reach = self.tube.inner_radius_mm + self.peg.radius_mm if self.tube.is_plate else self.peg.radius_mm
+        limit = max(reach, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
         t_end = self.time_budget(fast_mm / cfg.move_speed_mm_s + limit / cfg.advance_speed_mm_s)
         x, y = p.x_mm, p.y_mm
         travelled, below, z_on = 0.0, 0, z_face

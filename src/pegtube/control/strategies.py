@@ -120,7 +120,10 @@ class SpiralStrategy(SearchStrategy):
             of the path, which is inside the capture zone.
         dwell_s: time the peg must spend over the hole for the drop to register (twice the
             drop's confirmation time); it sets the speed, v = 2 x clearance / dwell_s.
-        max_speed_mm_s: speed cap.
+        max_speed_mm_s: speed cap. The safety layer's contact speed caps it too: a peg dropping
+            into the hole meets the far wall a clearance later at the spiral's speed, and the
+            true force must stay in the force budget (a 0.28 mm clearance asked for 7.8 mm/s,
+            and a plate campaign measured 56-59 N at the sensor; the budget allows 3.5 mm/s).
         max_radius_factor: the spiral stops at this x the peg radius (then: re-search).
     """
 
@@ -136,7 +139,8 @@ class SpiralStrategy(SearchStrategy):
     def find_hole(self, m: MotionLayer) -> bool:
         clearance = m.tube.inner_radius_mm - m.peg.radius_mm
         pitch = self.pitch_factor * clearance
-        speed = min(self.max_speed_mm_s, 2.0 * clearance / max(self.dwell_s, 2 * m.drop_cycles * m.period_s))
+        speed = min(self.max_speed_mm_s, 2.0 * clearance / max(self.dwell_s, 2 * m.drop_cycles * m.period_s),
+                    m.budget.contact_speed_mm_s)  # dropping in, the peg meets the far wall at this speed
         m.log(f"spiral: pitch {pitch:.3f} mm, speed {speed:.2f} mm/s")
         return m.spiral(pitch, speed, self.max_radius_factor * m.peg.radius_mm)
 

@@ -91,7 +91,7 @@ def locate(
 
 
 @functools.lru_cache(maxsize=64)
-def expected_span_mm(r: float, r1: float, r2: float, h: float, tilt_deg: float,
+def expected_span_mm(r: float, r1: float, r2: float | None, h: float, tilt_deg: float,
                      max_offset_mm: float) -> float:
     """The largest rise-and-fall of an exact profile for starts up to ``max_offset_mm`` [mm]."""
     peg, tube = Peg(r), Tube(r1, r2, h)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pegtube.errors import PegtubeError, check_finite_positive
@@ -23,39 +24,66 @@ class Peg:
 
 @dataclass(frozen=True)
 class Tube:
-    """A tube standing on a table: solid between the inner and outer radius, top face at z = 0.
+    """A tube standing on a table, or a hole in a plate: solid from the inner radius out, top at z = 0.
 
     Args:
         inner_radius_mm: hole radius R1 in [mm].
-        outer_radius_mm: outer radius R2 in [mm], > R1.
-        height_mm: tube height H in [mm]; the table is the plane z = -H.
+        outer_radius_mm: outer radius R2 in [mm], > R1; ``None`` (or ``math.inf``) for a hole in
+            a plate, which has no outer rim (stored as ``None``).
+        height_mm: tube height H in [mm] (a plate's thickness); the table is the plane z = -H.
 
     Raises:
         PegtubeError: on a non-finite or non-positive value, or R1 >= R2.
     """
 
     inner_radius_mm: float
-    outer_radius_mm: float
+    outer_radius_mm: float | None
     height_mm: float = 40.0
 
     def __post_init__(self) -> None:
-        for name in ("inner_radius_mm", "outer_radius_mm", "height_mm"):
+        for name in ("inner_radius_mm", "height_mm"):
             object.__setattr__(self, name, check_finite_positive(name, getattr(self, name)))
-        if self.inner_radius_mm >= self.outer_radius_mm:
+        r2 = self.outer_radius_mm
+        if r2 is not None and not (isinstance(r2, int | float) and math.isinf(r2) and r2 > 0):
+            object.__setattr__(self, "outer_radius_mm", check_finite_positive("outer_radius_mm", r2))
+        else:
+            object.__setattr__(self, "outer_radius_mm", None)
+        if self.outer_radius_mm is not None and self.inner_radius_mm >= self.outer_radius_mm:
             raise PegtubeError(
                 f"inner_radius_mm={self.inner_radius_mm:g} must be smaller than "
                 f"outer_radius_mm={self.outer_radius_mm:g}"
             )
 
+    @classmethod
+    def plate(cls, inner_radius_mm: float, thickness_mm: float = 40.0) -> Tube:
+        """A hole of radius R1 in a plate (no outer rim)."""
+        return cls(inner_radius_mm, None, thickness_mm)
+
+    @property
+    def is_plate(self) -> bool:
+        """True for a hole in a plate (no outer rim)."""
+        return self.outer_radius_mm is None
+
+    @property
+    def outer_bound_mm(self) -> float:
+        """R2 in [mm] for the kernels: ``math.inf`` for a plate."""
+        return math.inf if self.outer_radius_mm is None else self.outer_radius_mm
+
     @property
     def wall_mm(self) -> float:
-        """Wall thickness R2 - R1 in [mm]."""
-        return self.outer_radius_mm - self.inner_radius_mm
+        """Wall thickness R2 - R1 in [mm] (``math.inf`` for a plate)."""
+        return self.outer_bound_mm - self.inner_radius_mm
 
     @property
     def mean_radius_mm(self) -> float:
-        """Mean radius (R1 + R2) / 2 in [mm]."""
-        return 0.5 * (self.inner_radius_mm + self.outer_radius_mm)
+        """Mean radius (R1 + R2) / 2 in [mm] (``math.inf`` for a plate)."""
+        return 0.5 * (self.inner_radius_mm + self.outer_bound_mm)
+
+    def describe(self) -> str:
+        """``"R1=9.7 R2=12.65 mm"`` or ``"R1=9.7 mm in a plate"``: for titles and messages."""
+        if self.outer_radius_mm is None:
+            return f"R1={self.inner_radius_mm:g} mm in a plate"
+        return f"R1={self.inner_radius_mm:g} R2={self.outer_radius_mm:g} mm"
 
 
 def check_fit(peg: Peg, tube: Tube) -> None:

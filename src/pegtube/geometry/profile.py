@@ -194,7 +194,7 @@ def depth_flat(peg: Peg, tube: Tube, tilt_rad: float | NDArray[np.float64], cx_m
     """
     depth = np.empty(cx_mm.size)
     code = np.empty(cx_mm.size, dtype=np.int8)
-    r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm
+    r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_bound_mm
     if isinstance(tilt_rad, np.ndarray):
         K.exact_depth_many_tilts(cx_mm, cy_mm, alpha_rad, tilt_rad.astype(float), r, r1, r2,
                                  tube.height_mm, depth, code)

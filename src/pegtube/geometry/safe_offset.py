@@ -20,7 +20,10 @@ class SafeOffset:
         paper_mm: positive root of the paper's equation (20), nan if it has none.
         exact_mm: offset at which, in the exact model, the smooth outer-rim minimum becomes as
             deep as the hole-ward cusp; beyond it the deepest point points away from the hole.
-            nan if the hole-ward minimum stays the deepest up to R2 + r.
+            nan if the hole-ward minimum stays the deepest up to R2 + r. For a hole in a plate
+            (no outer rim, so no second minimum) it is the capture range R1 + r cos(tilt):
+            beyond it the lowest rim point never reaches over the hole and the profile is flat.
+            The paper's eq. (20) needs an outer rim: ``paper_mm`` is nan for a plate.
     """
 
     paper_mm: float
@@ -69,7 +72,9 @@ def safe_offset(peg: Peg, tube: Tube, tilt_deg: float) -> SafeOffset:
 
     check_fit(peg, tube)
     theta = math.radians(check_tilt(tilt_deg))
-    r, r1, r2, h = peg.radius_mm, tube.inner_radius_mm, tube.outer_radius_mm, tube.height_mm
+    r, r1, r2, h = peg.radius_mm, tube.inner_radius_mm, tube.outer_bound_mm, tube.height_mm
+    if tube.is_plate:
+        return SafeOffset(paper_mm=math.nan, exact_mm=r1 + r * math.cos(theta) if theta > 0.0 else math.nan)
     paper = paper_safe_offset_mm(r, r1, r2, theta)
     exact = math.nan
     if theta > 0.0:

@@ -44,6 +44,6 @@ def plot_episode(res: Any, peg: Any, tube: Any, tilt_deg: float, path: str) -> N
     if res.true_offset_mm is not None:
         exact = depth_profile(peg, tube, tilt_deg, res.true_offset_mm, step_deg=0.25)
         paper = depth_profile(peg, tube, tilt_deg, res.true_offset_mm, step_deg=0.25, model="paper")
-    title = (f"r={peg.radius_mm:g} R1={tube.inner_radius_mm:g} R2={tube.outer_radius_mm:g} mm, "
+    title = (f"r={peg.radius_mm:g} mm, {tube.describe()}, "
              f"tilt {tilt_deg:g}°: {res.outcome[:60]} in {res.robot_time_s:.1f} s robot time")
     save(episode_figure(res, exact, paper, (tube.inner_radius_mm, tube.outer_radius_mm), title), path)

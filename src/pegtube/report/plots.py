@@ -150,14 +150,15 @@ _PHASE_COLORS = {"approach": "#dddddd", "descend": "#c6dbef", "settle": "#9ecae1
 
 
 def episode_figure(result: object, exact: DepthProfile | None = None,
-                   paper: DepthProfile | None = None, tube_radii_mm: tuple[float, float] | None = None,
+                   paper: DepthProfile | None = None,
+                   tube_radii_mm: tuple[float, float | None] | None = None,
                    title: str = "") -> Figure:
     """Profile (measured vs exact), force and height over time with phases, and the path from above.
 
     Args:
         result: an :class:`pegtube.control.EpisodeResult`.
         exact, paper: model profiles at the true offset, for comparison with the measured one.
-        tube_radii_mm: (R1, R2) to draw the tube in the top view.
+        tube_radii_mm: (R1, R2) to draw the tube in the top view (R2 None: a plate).
     """
     res: object = result
     prof = getattr(res, "profile", {}) or {}
@@ -193,7 +194,7 @@ def episode_figure(result: object, exact: DepthProfile | None = None,
     # top view
     if tube_radii_mm is not None:
         t = np.linspace(0, 2 * np.pi, 361)
-        for rad in tube_radii_mm:
+        for rad in (x for x in tube_radii_mm if x is not None):
             ax_xy.plot(rad * np.cos(t), rad * np.sin(t), "-", color="0.5", lw=1)
     if trace.get("x_mm"):
         ax_xy.plot(trace["x_mm"], trace["y_mm"], "-", color="tab:orange", lw=1.2, label="cap centre")

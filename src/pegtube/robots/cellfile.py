@@ -14,7 +14,7 @@ validated on load, with one-line errors that name the table and key::
     [parts]
     peg_radius_mm = 9.42
     inner_radius_mm = 9.70
-    outer_radius_mm = 12.65
+    outer_radius_mm = 12.65       # or plate = true: a hole in a plate (no outer rim)
 
     [search]                      # the procedure: any InsertionConfig field, plus strategy and touch_off
     strategy = "depth"
@@ -117,17 +117,23 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
     else:
         link = Ros2Config.from_mapping(robot, f"{where}: [robot]")
     parts = _table(data, "parts", where)
-    bad = sorted(set(parts) - {"peg_radius_mm", "inner_radius_mm", "outer_radius_mm", "tube_height_mm"})
+    bad = sorted(set(parts) - {"peg_radius_mm", "inner_radius_mm", "outer_radius_mm", "plate",
+                               "tube_height_mm"})
     if bad:
         raise PegtubeError(f"{where}: [parts] unknown keys {bad}; allowed: peg_radius_mm, inner_radius_mm, "
-                           "outer_radius_mm, tube_height_mm")
+                           "outer_radius_mm or plate, tube_height_mm")
     try:
-        for k in ("peg_radius_mm", "inner_radius_mm", "outer_radius_mm"):
+        plate = check_bool("[parts] plate", parts.get("plate", False))
+        if plate and "outer_radius_mm" in parts:
+            raise PegtubeError("[parts] plate = true has no outer rim: remove outer_radius_mm")
+        for k in ("peg_radius_mm", "inner_radius_mm", *(() if plate else ("outer_radius_mm",))):
             if k not in parts:
-                raise PegtubeError(f"[parts] {k} is required")
+                alt = " (or plate = true)" if k == "outer_radius_mm" else ""
+                raise PegtubeError(f"[parts] {k} is required{alt}")
             check_number(f"[parts] {k}", parts[k], lo=0.0, lo_open=True, hi=1e4)
         peg = Peg(parts["peg_radius_mm"])
-        tube = Tube(parts["inner_radius_mm"], parts["outer_radius_mm"], parts.get("tube_height_mm", 40.0))
+        tube = Tube(parts["inner_radius_mm"], None if plate else parts["outer_radius_mm"],
+                    parts.get("tube_height_mm", 40.0))
         check_fit(peg, tube)
     except PegtubeError as exc:
         raise PegtubeError(f"{where}: {exc}") from None

@@ -4,16 +4,19 @@ A link never sends a target that is non-finite, too tilted or outside the box ar
 pose; it approaches a target in steps no larger than its limits (a Euclidean norm per cycle and a
 speed over the measured period, the tool axis turning by a bounded angle); and it stops when the
 measured pose does not follow its own model of the set-point (a runaway, a correction-mode
-mismatch, a robot that ignores the set-points). Used by the KUKA RSI and UR RTDE adapters.
+mismatch, a robot that ignores the set-points). Used by the KUKA RSI, UR RTDE and ROS 2 adapters,
+which also share how their configurations are read from a cell file (:func:`config_from_mapping`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any, TypeVar
 
 from pegtube.control.robot import RobotError, ToolPose, pose_is_finite
 from pegtube.control.safety import TrackingMonitor, limit_step
+from pegtube.errors import PegtubeError
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,39 @@ class GuardLimits:
     track_tol_deg: float = 1.0
     track_lag_cycles: int = 5
     track_cycles: int = 3
+
+
+def limits_of(config: Any) -> GuardLimits:
+    """The :class:`GuardLimits` of a link's configuration (its fields of the same names)."""
+    return GuardLimits(*(getattr(config, f.name) for f in fields(GuardLimits)))
+
+
+C = TypeVar("C")
+
+
+def config_from_mapping(cls: type[C], data: dict[str, Any], where: str, *, tuples: tuple[str, ...] = (),
+                        none_if_empty: tuple[str, ...] = ()) -> C:
+    """A link configuration from a cell file's table: unknown keys, lists and "" handled, errors prefixed.
+
+    Args:
+        tuples: fields given as TOML arrays (lists) that the dataclass holds as tuples.
+        none_if_empty: fields where ``""`` means None (TOML has no null).
+    """
+    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    bad = sorted(set(data) - known)
+    if bad:
+        raise PegtubeError(f"{where}: unknown keys {bad}; allowed: {', '.join(sorted(known))}")
+    kw = dict(data)
+    for k in tuples:
+        if isinstance(kw.get(k), list):
+            kw[k] = tuple(kw[k])
+    for k in none_if_empty:
+        if kw.get(k) == "":
+            kw[k] = None
+    try:
+        return cls(**kw)
+    except PegtubeError as exc:
+        raise PegtubeError(f"{where}: {exc}") from None
 
 
 class LinkGuard:

@@ -45,7 +45,7 @@ import math
 import select
 import socket
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import defusedxml.ElementTree as SafeET
@@ -53,7 +53,7 @@ import numpy as np
 
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard
+from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of
 
 AXES = ("X", "Y", "Z", "A", "B", "C")
 FT_KEYS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -293,26 +293,12 @@ class RsiConfig:
 
     @property
     def limits(self) -> GuardLimits:
-        return GuardLimits(self.max_step_mm, self.max_step_deg, self.max_speed_mm_s, self.max_tilt_deg,
-                           self.workspace_mm, self.track_tol_mm, self.track_tol_deg, self.track_lag_cycles,
-                           self.track_cycles)
+        return limits_of(self)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "robot") -> RsiConfig:
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(data) - known)
-        if bad:
-            raise PegtubeError(f"{where}: unknown keys {bad}; allowed: {', '.join(sorted(known))}")
-        kw = dict(data)
-        if "vertical_abc_deg" in kw and isinstance(kw["vertical_abc_deg"], list):
-            kw["vertical_abc_deg"] = tuple(kw["vertical_abc_deg"])
-        for k in ("force_tag", "force_filtered_tag", "correction_tag", "stop_tag", "controller_host"):
-            if kw.get(k) == "":
-                kw[k] = None
-        try:
-            return cls(**kw)
-        except PegtubeError as exc:
-            raise PegtubeError(f"{where}: {exc}") from None
+        return config_from_mapping(cls, data, where, tuples=("vertical_abc_deg",), none_if_empty=(
+            "force_tag", "force_filtered_tag", "correction_tag", "stop_tag", "controller_host"))
 
 
 @dataclass

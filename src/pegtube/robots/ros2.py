@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -44,7 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_bool, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard
+from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of
 from pegtube.units import m_from_mm, mm_from_m
 
 #: how often (cycles) a running link re-counts the publishers and subscribers of its topics
@@ -145,31 +145,11 @@ class Ros2Config:
 
     @property
     def limits(self) -> GuardLimits:
-        return GuardLimits(
-            self.max_step_mm,
-            self.max_step_deg,
-            self.max_speed_mm_s,
-            self.max_tilt_deg,
-            self.workspace_mm,
-            self.track_tol_mm,
-            self.track_tol_deg,
-            self.track_lag_cycles,
-            self.track_cycles,
-        )
+        return limits_of(self)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "robot") -> Ros2Config:
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(data) - known)
-        if bad:
-            raise PegtubeError(f"{where}: unknown keys {bad}; allowed: {', '.join(sorted(known))}")
-        kw = dict(data)
-        if isinstance(kw.get("vertical_quat_xyzw"), list):
-            kw["vertical_quat_xyzw"] = tuple(kw["vertical_quat_xyzw"])
-        try:
-            return cls(**kw)
-        except PegtubeError as exc:
-            raise PegtubeError(f"{where}: {exc}") from None
+        return config_from_mapping(cls, data, where, tuples=("vertical_quat_xyzw",))
 
 
 def qos(cfg: Ros2Config) -> Any:

@@ -32,7 +32,7 @@ import select
 import socket
 import struct
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,7 +40,7 @@ from scipy.spatial.transform import Rotation
 
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard
+from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of
 from pegtube.units import m_from_mm, mm_from_m
 
 # RTDE message types (protocol version 2)
@@ -280,23 +280,11 @@ class RtdeConfig:
 
     @property
     def limits(self) -> GuardLimits:
-        return GuardLimits(self.max_step_mm, self.max_step_deg, self.max_speed_mm_s, self.max_tilt_deg,
-                           self.workspace_mm, self.track_tol_mm, self.track_tol_deg, self.track_lag_cycles,
-                           self.track_cycles)
+        return limits_of(self)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "robot") -> RtdeConfig:
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(data) - known)
-        if bad:
-            raise PegtubeError(f"{where}: unknown keys {bad}; allowed: {', '.join(sorted(known))}")
-        kw = dict(data)
-        if isinstance(kw.get("vertical_rotvec"), list):
-            kw["vertical_rotvec"] = tuple(kw["vertical_rotvec"])
-        try:
-            return cls(**kw)
-        except PegtubeError as exc:
-            raise PegtubeError(f"{where}: {exc}") from None
+        return config_from_mapping(cls, data, where, tuples=("vertical_rotvec",))
 
 
 @dataclass

@@ -36,7 +36,7 @@ from pegtube.filters import butter_lowpass_sos, sosfilt_block
 from pegtube.geometry import Peg, Tube
 from pegtube.sim.faults import Faults
 from pegtube.sim.gl import mujoco_module
-from pegtube.sim.scene import SceneConfig, build_mjcf
+from pegtube.sim.scene import MAX_START_MM, SceneConfig, build_mjcf
 from pegtube.units import deg_from_rad, m_from_mm, mm_from_m, rad_from_deg
 
 mujoco = mujoco_module()
@@ -85,7 +85,6 @@ class CellConfig:
         return replace(self, imperfections=Imperfections.ideal())
 
 
-MAX_START_MM = 200.0  # the simulated robot's reach around the tube axis
 
 
 class SimulationError(RobotError):
@@ -166,7 +165,9 @@ class SimCell:
             self._zi = np.zeros((self._sos.shape[0], 2, 6))
         self._raw = np.zeros(6)
         self._filt = np.zeros(6)
-        self._sensor_block = np.zeros((self._substeps, 6))
+        self._sensor_block: np.ndarray | None = np.zeros((self._substeps, 6))
+        self._block_src: tuple[np.ndarray, np.ndarray] = (np.zeros((self._substeps, 3, 3)),
+                                                           np.zeros((self._substeps, 6)))
         self._cycles = 0
         self.max_penetration_mm = 0.0
         self.physics_wall_s = 0.0  # wall time spent inside mj_step (for the benchmark)
@@ -203,6 +204,14 @@ class SimCell:
         In the F/T site's frame [N, N m], no noise, no filter: the source of an external sensor
         model (an RDT emulator), which samples it at its own rate and adds its own noise.
         """
+        if self._sensor_block is None:  # computed on demand: only an external sensor model asks
+            R, env = self._block_src
+            f_s = np.einsum("nji,nj->ni", R, env[:, :3])  # R^T per step: world to the sensor's frame
+            t_s = np.einsum("nji,nj->ni", R, env[:, 3:])
+            flt = self.config.faults
+            if any(flt.ft_offset_n) or flt.ft_drift_n_per_s:
+                f_s = f_s + np.array(flt.ft_offset_n) + np.array([0.0, 0.0, flt.ft_drift_n_per_s * self._t])
+            self._sensor_block = np.concatenate([f_s, t_s], axis=1)
         return self._cycles, self._sensor_block
 
     def sensor_rotation(self) -> np.ndarray:
@@ -250,16 +259,22 @@ class SimCell:
         d = self.data
         sens = np.empty((n, 6))
         rot = np.empty((n, 9))
-        fa, ta = self._fadr, self._tadr
+        fa, ta, site = self._fadr, self._tadr, self._site
         self._apply_ctrl()  # the set-point holds for the period, like an RSI cycle
         self._move_tube()
+        model, step, clock = self.model, mujoco.mj_step, time.perf_counter
+        wall = 0.0
         for i in range(n):
-            t0 = time.perf_counter()
-            mujoco.mj_step(self.model, d)
-            self.physics_wall_s += time.perf_counter() - t0
-            sens[i, :3] = d.sensordata[fa:fa + 3]
-            sens[i, 3:] = d.sensordata[ta:ta + 3]
-            rot[i] = d.site_xmat[self._site]
+            t0 = clock()
+            step(model, d)
+            wall += clock() - t0
+            if ta == fa + 3:  # force then torque, adjacent (the scene's order)
+                sens[i] = d.sensordata[fa:fa + 6]
+            else:
+                sens[i, :3] = d.sensordata[fa:fa + 3]
+                sens[i, 3:] = d.sensordata[ta:ta + 3]
+            rot[i] = d.site_xmat[site]
+        self.physics_wall_s += wall
         if not np.all(np.isfinite(d.qpos)) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
             self.unstable = True
             raise SimulationError(f"the simulation became unstable at t = {self._t:.3f} s")
@@ -288,12 +303,8 @@ class SimCell:
         self._raw = raw[-1]
         # what a gauge between flange and gripper reads, in the sensor's own frame and before the
         # DAQ's noise: the source of an external F/T sensor (pegtube.sensors)
-        env = self._tare - block  # (n, 6), every physics step of the cycle
-        f_s = np.einsum("nji,nj->ni", R, env[:, :3])  # R^T per step: world to the sensor's frame
-        t_s = np.einsum("nji,nj->ni", R, env[:, 3:])
-        if any(flt.ft_offset_n) or flt.ft_drift_n_per_s:
-            f_s = f_s + np.array(flt.ft_offset_n) + np.array([0.0, 0.0, flt.ft_drift_n_per_s * self._t])
-        self._sensor_block = np.concatenate([f_s, t_s], axis=1)
+        self._block_src = (R, self._tare - block)  # (n, 6), every physics step of the cycle
+        self._sensor_block = None
         self._cycles += 1
         if self._sos is not None:
             self._filt = sosfilt_block(self._sos, raw, self._zi)

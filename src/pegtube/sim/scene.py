@@ -1,7 +1,8 @@
 """The MJCF scene of the robot cell, built from the Peg and Tube dimensions (SI inside).
 
 * The tube: a ring of ``segments`` convex wedge prisms with inner faces tangent to R1 and
-  outer faces tangent to R2, on a mocap body (static for the physics, movable for the "tube
+  outer faces tangent to R2 (a plate: the same ring out to :func:`plate_radius_mm`, wider than
+  any start; measured: no slower), on a mocap body (static for the physics, movable for the "tube
   moved" fault). A hollow tube is not convex. A ring of convex pieces was the most
   accurate model measured (shared/notes/mujoco-contact.md); SDFs were ~100x worse.
 * The table: a plane at z = -H.
@@ -83,11 +84,21 @@ def _wedge_vertices(r1: float, r2: float, a0: float, a1: float, z0: float, z1: f
     return " ".join(pts)
 
 
+#: the simulated robot's reach around the tube axis: the cell refuses starts further out
+MAX_START_MM = 200.0
+
+
+def plate_radius_mm(peg: Peg) -> float:
+    """The simulated plate's outer radius: wider than any start the cell accepts, plus the peg."""
+    return MAX_START_MM + peg.radius_mm + 10.0
+
+
 def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
     """The MJCF XML of the cell: tube frame = world frame (axis z, top face z = 0)."""
     c = cfg or SceneConfig()
     r = m_from_mm(peg.radius_mm)
-    r1, r2, h = m_from_mm(tube.inner_radius_mm), m_from_mm(tube.outer_radius_mm), m_from_mm(tube.height_mm)
+    r1, h = m_from_mm(tube.inner_radius_mm), m_from_mm(tube.height_mm)
+    r2 = m_from_mm(plate_radius_mm(peg) if tube.outer_radius_mm is None else tube.outer_radius_mm)
     length = m_from_mm(c.peg_length_mm)
     n = c.segments
     rng = np.random.default_rng(c.flatness_seed)
@@ -129,7 +140,7 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
   <visual><global offwidth="960" offheight="720"/><quality shadowsize="2048"/></visual>
   <worldbody>
     <light pos="0.05 -0.08 0.25" dir="-0.2 0.3 -1" diffuse="0.9 0.9 0.9"/>
-    <geom name="table" type="plane" pos="0 0 {-h}" size="0.2 0.2 0.01" material="grid" friction="{friction} 0 0"/>
+    <geom name="table" type="plane" pos="0 0 {-h}" size="0.3 0.3 0.01" material="grid" friction="{friction} 0 0"/>
     <body name="tube" mocap="true" pos="0 0 0" axisangle="{axis} {tilt:.12f}">
       {''.join(geoms)}
     </body>

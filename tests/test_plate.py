@@ -1,0 +1,116 @@
+"""Holes in plates (no outer rim): localization, the simulated cell, the CLI, campaigns, cell files.
+
+The exact geometry of a plate is checked against the brute-force reference in
+``test_geometry_exact.py``; here, what a user of plates runs.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+from pegtube.campaign import CampaignSpec, ResultStore, make_trials
+
+PEG, PLATE = pt.Peg(9.42), pt.Tube.plate(9.70, 40.0)
+PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--plate"]
+
+
+def cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("frac", [0.3, 1.0, 1.5])
+def test_locate_finds_the_hole_in_a_plate_beyond_the_tubes_safe_offset(frac):
+    """One minimum, the hole's, out to the capture range: 1.5 r is far beyond a tube's 0.92 r."""
+    rng = np.random.default_rng(int(frac * 100))
+    reach = 1.6 * PEG.radius_mm
+    for _ in range(8):
+        ph = rng.uniform(0, 2 * np.pi)
+        off = (frac * PEG.radius_mm * np.cos(ph), frac * PEG.radius_mm * np.sin(ph))
+        s = pt.synthetic_profile(PEG, PLATE, 7.5, off, rng)
+        for method in ("argmin", "auto"):
+            est = pt.locate(s.alpha_deg, s.depth_mm, PEG, PLATE, tilt_deg=7.5, method=method,
+                            max_offset_mm=reach)
+            err = abs((est.hole_direction_deg - pt.hole_direction_deg(off) + 180) % 360 - 180)
+            assert est and err < 3.5, (method, off, err)
+
+
+def test_a_plate_episode_inserts_beyond_the_tubes_safe_offset_with_proof():
+    from pegtube.sim import run_episode
+
+    off = (-12.5, 5.0)  # 1.43 r; on the paper's tube this start is beyond the outer-rim minimum
+    res = run_episode(PEG, PLATE, off, tilt_deg=7.5, seed=3)
+    assert res.success and res.evidence["proven"], res.outcome
+    assert res.extra["truly_inserted"] and not res.extra["false_success"]
+    assert abs((res.hole_direction_deg - res.true_hole_direction_deg + 180) % 360 - 180) < 3.0
+    assert res.peak_force_n < 40.0
+
+
+def test_cli_profile_safe_offset_and_bad_combinations():
+    p = cli("profile", *PARTS, "--tilt", "7.5", "--offset", "-15", "0", "--step", "1", "--json")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert not any("outer" in c for c in data["contact"])
+    a = np.asarray(data["alpha_deg"])
+    assert a[int(np.argmin(data["depth_mm"]))] in (0.0, 359.0, 1.0)  # the hole lies at 0 deg
+    s = cli("safe-offset", *PARTS, "--tilt", "7.5", "--json")
+    assert s.returncode == 0, s.stderr
+    so = json.loads(s.stdout)
+    assert so["exact_mm"] == pytest.approx(9.70 + 9.42 * np.cos(np.deg2rad(7.5)), abs=1e-9)
+    both = cli("safe-offset", *PARTS, "--outer-radius", "12.65", "--tilt", "7.5")
+    assert both.returncode == 2 and "not allowed with" in both.stderr and "Traceback" not in both.stderr
+    camp = cli("campaign", "--out", "x.csv", "--plate", "--wall", "3")
+    assert camp.returncode == 2 and "--plate has no outer rim" in camp.stderr
+
+
+def test_a_plate_campaign_stores_inf_and_reports(tmp_path):
+    spec = CampaignSpec(trials=3, seed=5, strategies=("depth",), plate=True, peg_radius_mm=9.42,
+                        clearance_mm=0.28, offset_frac=(0.2, 1.4))
+    trials = make_trials(spec)
+    assert all(t.outer_radius_mm == float("inf") for t in trials)
+    out = tmp_path / "plate.csv"
+    p = cli("campaign", "--out", str(out), "--plate", "--trials", "2", "--strategies", "depth",
+            "--peg-radius", "9.42", "--inner-radius", "9.70", "--offset-frac", "1.1", "1.4",
+            "--workers", "1", "--no-progress", timeout=600)
+    assert p.returncode == 0, p.stderr
+    rows = ResultStore(out).rows()
+    assert len(rows) == 2 and all(r["outer_radius_mm"] == float("inf") for r in rows)
+    assert all(r["success"] and not r["false_success"] for r in rows), [r["outcome"] for r in rows]
+    rep = cli("report", str(out), "--html", str(tmp_path / "r.html"))
+    assert rep.returncode == 0, rep.stderr
+    assert "plate" in (tmp_path / "r.html").read_text()
+
+
+def test_a_cell_file_takes_plate_true(tmp_path):
+    from pegtube.robots.cellfile import load_cell
+
+    base = '[robot]\nkind = "ur-rtde"\nhost = "127.0.0.1"\n[search]\ntilt_deg = 7.5\nsurface_z_mm = 0.0\n'
+    f = tmp_path / "cell.toml"
+    f.write_text(base + "[parts]\npeg_radius_mm = 9.42\ninner_radius_mm = 9.70\nplate = true\n")
+    cell = load_cell(f)
+    assert cell.tube.is_plate
+    f.write_text(base + "[parts]\npeg_radius_mm = 9.42\ninner_radius_mm = 9.70\nplate = true\n"
+                 "outer_radius_mm = 12.65\n")
+    with pytest.raises(pt.PegtubeError, match="plate = true has no outer rim"):
+        load_cell(f)
+    f.write_text(base + "[parts]\npeg_radius_mm = 9.42\ninner_radius_mm = 9.70\n")
+    with pytest.raises(pt.PegtubeError, match=r"outer_radius_mm is required \(or plate = true\)"):
+        load_cell(f)
+
+
+def test_the_spiral_keeps_the_true_force_in_budget_when_the_peg_drops_in():
+    """A plate-campaign spiral that met the far wall at 7.8 mm/s: 56 N at the sensor (limit 40 N,
+    budget 50 N). The spiral's speed is now capped by the safety layer's contact speed."""
+    from pegtube.control import make_strategy
+    from pegtube.sim import run_episode
+
+    res = run_episode(PEG, PLATE, (1.3188194487361153, 2.9142542354297603), tilt_deg=7.5, seed=218479360,
+                      strategy=make_strategy("spiral"))
+    assert res.success and res.evidence["proven"], res.outcome
+    speed = [line for line in res.log if "spiral: pitch" in line]
+    assert speed and float(speed[0].split("speed ")[1].split(" mm/s")[0]) <= 3.47
+    assert res.extra["peak_true_force_n"] <= 50.0
