@@ -114,3 +114,19 @@ def test_the_spiral_keeps_the_true_force_in_budget_when_the_peg_drops_in():
     speed = [line for line in res.log if "spiral: pitch" in line]
     assert speed and float(speed[0].split("speed ")[1].split(" mm/s")[0]) <= 3.47
     assert res.extra["peak_true_force_n"] <= 50.0
+
+
+def test_a_spiral_that_catches_the_holes_edge_lifts_off_it_and_stays_in_budget():
+    """Trial 103 of the strategy comparison: sliding back over the bore's sharp edge, the flat cap
+    caught it and the lateral force reached 41 N at the sensor (55-59 N on other trials); the
+    spiral now stands and lifts until the force eases, and goes on."""
+    from pathlib import Path
+
+    from pegtube.campaign import CampaignSpec, make_trials
+    from pegtube.campaign.trial import run_trial
+
+    spec = CampaignSpec.from_toml(Path(__file__).parent.parent / "docs" / "campaigns" / "compare.toml")
+    t = next(t for t in make_trials(spec) if t.trial == 103 and t.strategy == "spiral")
+    row = run_trial(t)
+    assert row["success"] and not row["false_success"], row["outcome"]
+    assert row["peak_true_force_n"] < 30.0

@@ -55,6 +55,9 @@ class CampaignSpec:
         repeatability_mm: robot repeatability (range allowed; the paper's 0.1).
         friction: peg-tube friction coefficient.
         method: localization method of the depth strategy.
+        prior_from_offsets: tell every strategy the prior: the start lies within the largest
+            drawn offset (+ 0.5 mm for the robot's own error) of the axis
+            (``InsertionConfig.start_uncertainty_mm``). Off: the controller's default, 1.5 r.
     """
 
     trials: int = 50
@@ -73,6 +76,7 @@ class CampaignSpec:
     repeatability_mm: float | tuple[float, float] = (0.1, 0.1)
     friction: float = 0.3
     method: str = "auto"
+    prior_from_offsets: bool = False
 
     def range_of(self, name: str) -> tuple[float, float]:
         """A range field as (low, high) (construction widened single values)."""
@@ -117,6 +121,7 @@ class CampaignSpec:
         check_number("friction", self.friction, lo=0.0, hi=2.0)
         check_bool("ideal", self.ideal)
         check_bool("plate", self.plate)
+        check_bool("prior_from_offsets", self.prior_from_offsets)
         check_choice("method", self.method, ("auto", "argmin", "cusp", "fit", "particle"))
         reach = self.range_of("offset_frac")[1] * self.range_of("peg_radius_mm")[1]
         if reach > _MAX_START_MM:
@@ -206,7 +211,9 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
         for f in spec.faults:
             for s in spec.strategies:
                 outer = math.inf if spec.plate else r + c + spec.wall_mm
+                extra = ({"start_uncertainty_mm": spec.range_of("offset_frac")[1] * r + 0.5}
+                         if spec.prior_from_offsets else {})
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
-                                     spec.method, noise, repeat, f))
+                                     spec.method, noise, repeat, f, extra))
     return out

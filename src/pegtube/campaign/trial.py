@@ -48,7 +48,9 @@ def run_trial(t: TrialSpec) -> dict[str, Any]:
         cell = cell.ideal()
     res = run_episode(Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm),
                       (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
-                      insertion=InsertionConfig(method=t.method), strategy=strategy_for(t))
+                      insertion=InsertionConfig(method=t.method,
+                                                start_uncertainty_mm=t.extra.get("start_uncertainty_mm")),
+                      strategy=strategy_for(t))
     phases = res.phase_times_s()
     row: dict[str, Any] = {k: v for k, v in asdict(t).items() if k in SPEC_COLUMNS}
     err = (abs(angle_diff_deg(res.hole_direction_deg, res.true_hole_direction_deg))

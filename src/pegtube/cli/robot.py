@@ -59,8 +59,8 @@ def _link_args(p: argparse.ArgumentParser) -> None:
 def register(sub: Any) -> None:
     ip = sub.add_parser("insert", help="search and insert on a real robot (KUKA RSI or UR RTDE)")
     _link_args(ip)
-    ip.add_argument("--strategy", choices=("depth", "spiral", "force", "particle"), default="depth",
-                    help="search strategy")
+    ip.add_argument("--strategy", choices=("depth", "spiral", "force", "particle", "adaptive"),
+                    default="depth", help="search strategy")
     ip.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"), default="auto",
                     help="localization method of the depth strategy")
     ip.add_argument("--json", action="store_true", help="print the result record as JSON")

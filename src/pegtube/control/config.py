@@ -155,6 +155,10 @@ class InsertionConfig:
             sensor, gripper), when calibrated. The recorded depth is then z + Fz / k, the height
             where the peg actually touches. None records the kinematic z as the paper does.
         tare_time_s: duration of the free-air F/T tare before each descent.
+        edge_catch_force_n, edge_catch_lift_mm: in the spiral, a lateral force above this means
+            the cap's rim caught the hole's edge: the path stops and the peg lifts by this per
+            cycle until the force eases (the lateral force would otherwise grow at speed x
+            stiffness).
         robot_position_sigma_mm: the robot's own position error over an episode (repeatability
             and drift, rms), added to the estimate's model uncertainty in the controller: the
             profile cannot see it. 0.08 mm was measured on MuJoCo episodes with the paper's
@@ -191,6 +195,8 @@ class InsertionConfig:
     admittance_integral_time_s: float | None = 0.1
     tool_stiffness_n_per_mm: float | None = None
     tare_time_s: float = 0.2
+    edge_catch_force_n: float = 10.0
+    edge_catch_lift_mm: float = 0.02
     robot_position_sigma_mm: float = 0.08
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
@@ -201,7 +207,7 @@ class InsertionConfig:
                      "advance_speed_mm_s", "move_speed_mm_s", "drop_depth_mm", "insert_depth_mm",
                      "insert_speed_mm_s", "insert_force_n", "jam_time_s", "wall_force_n",
                      "wall_speed_mm_s", "touch_off_travel_mm", "admittance_damping_n_s_per_mm",
-                     "tare_time_s"):
+                     "tare_time_s", "edge_catch_force_n", "edge_catch_lift_mm"):
             _pos(name, getattr(self, name))
         check_number("robot_position_sigma_mm", self.robot_position_sigma_mm, lo=0.0, hi=10.0)
         check_number("drop_force_frac", self.drop_force_frac, lo=0.0, hi=1.0, lo_open=True,

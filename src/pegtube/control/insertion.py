@@ -174,8 +174,9 @@ class InsertionController:
     def _search_and_insert(self, m: MotionLayer) -> None:
         cfg, res = self.cfg, m.res
         m.tube_axis_deg = (0.0, 0.0)
-        tilt = self.strategy.search_tilt_deg(cfg)
         while True:
+            self.strategy.plan(m)
+            tilt = self.strategy.search_tilt_deg(cfg)
             self._approach(m, tilt)
             m.begin(Phase.DESCEND)
             if not m.guarded_descent(tilted=tilt > 0, tilt_deg=tilt):

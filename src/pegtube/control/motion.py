@@ -783,14 +783,27 @@ class MotionLayer:
         below, z_on = 0, z_face
         t_end = self.time_budget(math.pi * max_radius_mm**2 / (pitch_mm * speed_mm_s) + 3.0)
         fz = self._last_fz()
+        caught = False
         while b * phi < max_radius_mm:
             rad = max(b * phi, pitch_mm / 4)
-            phi += speed_mm_s * self.period_s / math.hypot(rad, b)  # constant path speed
-            z += adm.dz_mm(fz, self.period_s)
+            if caught:  # the rim caught the hole's edge: stand and lift (no force loop) until it eases
+                z += cfg.edge_catch_lift_mm
+            else:
+                phi += speed_mm_s * self.period_s / math.hypot(rad, b)  # constant path speed
+                z += adm.dz_mm(fz, self.period_s)
             now = b * phi
             r = self.step(p.moved(x_mm=p.x_mm + now * math.cos(phi), y_mm=p.y_mm + now * math.sin(phi),
                                   z_mm=z))
             fz = r.fz_guarded
+            lateral = math.hypot(r.guarded[0], r.guarded[1])
+            if not caught and lateral > cfg.edge_catch_force_n:
+                # sliding back over the edge of the hole, the flat cap's rim catches it; pressed on
+                # at the path speed the lateral force would rise at speed x stiffness (past the
+                # budget): stop the path, lift off the edge, and go on once it has eased
+                caught = True
+                self.res.extra["edge_catches"] = self.res.extra.get("edge_catches", 0) + 1
+            elif caught and (lateral < 0.5 * cfg.edge_catch_force_n or z > z_face + 1.0):
+                caught = False
             below, z_on = self._drop_count(r, below, z_on)
             if self._dropped(r, below, z_on, z_face):
                 self.log(f"force dropped at spiral radius {b * phi:.3f} mm")

@@ -14,13 +14,15 @@ under every cycle), so any :class:`Robot` can run any strategy.
   cusp (the paper's Fig. 7 comparison), raw or filtered, with the filter lag subtracted.
 * ``particle``: repeated touches (plunges) of the tilted peg at several azimuths, localized by the
   depth-map particle filter of Chhatpar & Branicky (ref. [3]), then a move to the estimate.
+* ``adaptive``: a short spiral or the depth search, whichever the prior radius and the parts make
+  faster in expectation; a missed spiral is followed by the depth search.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -41,6 +43,9 @@ class SearchStrategy(ABC):
     """Find the hole from first contact. Subclasses set ``name`` and implement :meth:`find_hole`."""
 
     name: ClassVar[str]
+
+    def plan(self, m: MotionLayer) -> None:  # noqa: B027 (a hook: most strategies need nothing)
+        """Called before each search's approach, with the parts and the prior known (default: nothing)."""
 
     def search_tilt_deg(self, cfg: InsertionConfig) -> float:
         """Tilt at which the peg approaches and touches down."""
@@ -136,13 +141,22 @@ class SpiralStrategy(SearchStrategy):
     def search_tilt_deg(self, cfg: InsertionConfig) -> float:
         return 0.0
 
-    def find_hole(self, m: MotionLayer) -> bool:
+    max_radius_mm: float | None = None  # overrides max_radius_factor (the adaptive strategy's prior)
+
+    def pitch_speed(self, m: MotionLayer) -> tuple[float, float]:
+        """The pitch [mm] and path speed [mm/s] on these parts."""
         clearance = m.tube.inner_radius_mm - m.peg.radius_mm
         pitch = self.pitch_factor * clearance
         speed = min(self.max_speed_mm_s, 2.0 * clearance / max(self.dwell_s, 2 * m.drop_cycles * m.period_s),
                     m.budget.contact_speed_mm_s)  # dropping in, the peg meets the far wall at this speed
+        return pitch, speed
+
+    def find_hole(self, m: MotionLayer) -> bool:
+        pitch, speed = self.pitch_speed(m)
         m.log(f"spiral: pitch {pitch:.3f} mm, speed {speed:.2f} mm/s")
-        return m.spiral(pitch, speed, self.max_radius_factor * m.peg.radius_mm)
+        reach = (self.max_radius_mm if self.max_radius_mm is not None
+                 else self.max_radius_factor * m.peg.radius_mm)
+        return m.spiral(pitch, speed, reach)
 
 
 @dataclass
@@ -216,8 +230,68 @@ class ParticleStrategy(SearchStrategy):
         return m.advance(est.hole_direction_deg, dist)
 
 
+@dataclass
+class AdaptiveStrategy(SearchStrategy):
+    """The faster of a short spiral and the depth search, chosen from the prior and the parts.
+
+    The start lies within the prior radius R (``InsertionConfig.start_uncertainty_mm``) of the
+    hole's axis, at a distance taken as uniform in [0, R] (a campaign's draw; a Gaussian prior
+    of sigma s has E[d^2] = 2 s^2 instead of R^2 / 3). The spiral reaches distance d after
+    pi d^2 / (pitch x speed), so its expected search time is pi R^2 / (3 pitch speed); the depth
+    search costs its rotation and straightening plus ``depth_overhead_s`` whatever the
+    distance. The spiral runs out to R plus ``margin_mm`` only; if it misses, the next search is
+    the depth search.
+
+    Attributes:
+        depth_overhead_s: the depth search's time beyond its rotation and straightening (the
+            tilted approach and the advance; 1.5 s measured on the paper's tube).
+        margin_mm: the spiral searches this far beyond the prior (the robot's own error).
+    """
+
+    spiral: SpiralStrategy = field(default_factory=SpiralStrategy)
+    depth: DepthStrategy = field(default_factory=DepthStrategy)
+    depth_overhead_s: float = 1.5
+    margin_mm: float = 0.5
+    name: ClassVar[str] = "adaptive"
+
+    def __post_init__(self) -> None:
+        self._chosen: SearchStrategy = self.depth
+        self._searches = 0
+
+    def expected_s(self, m: MotionLayer) -> tuple[float, float]:
+        """(spiral, depth) expected search times [s] for this prior and these parts."""
+        pitch, speed = self.spiral.pitch_speed(m)
+        prior = m.cfg.prior_radius_mm(m.peg.radius_mm)
+        t_spiral = math.pi * prior**2 / (3.0 * pitch * speed)
+        t_depth = m.cfg.rotation_time_s + m.cfg.straighten_time_s + self.depth_overhead_s
+        return t_spiral, t_depth
+
+    def plan(self, m: MotionLayer) -> None:
+        self._searches += 1
+        if self._searches > 1:  # the first choice did not find it: the depth search from here
+            self._chosen = self.depth
+            return
+        t_spiral, t_depth = self.expected_s(m)
+        prior = m.cfg.prior_radius_mm(m.peg.radius_mm)
+        if t_spiral < t_depth:
+            self._chosen = self.spiral
+            self.spiral.max_radius_mm = prior + self.margin_mm
+        else:
+            self._chosen = self.depth
+        m.log(f"adaptive: prior radius {prior:.2f} mm, expected search {t_spiral:.1f} s by spiral, "
+              f"{t_depth:.1f} s by depth: {self._chosen.name}")
+        m.res.extra["adaptive_choice"] = self._chosen.name
+
+    def search_tilt_deg(self, cfg: InsertionConfig) -> float:
+        return self._chosen.search_tilt_deg(cfg)
+
+    def find_hole(self, m: MotionLayer) -> bool:
+        return self._chosen.find_hole(m)
+
+
 STRATEGIES: dict[str, type[SearchStrategy]] = {
     "depth": DepthStrategy, "spiral": SpiralStrategy, "force": ForceStrategy, "particle": ParticleStrategy,
+    "adaptive": AdaptiveStrategy,
 }
 
 
