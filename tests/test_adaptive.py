@@ -48,3 +48,16 @@ def test_campaigns_can_give_every_strategy_the_prior():
     for t in make_trials(spec):
         assert t.extra["start_uncertainty_mm"] == pytest.approx(0.25 * 9.42 + 0.5)
     assert all(not t.extra for t in make_trials(CampaignSpec(trials=2)))
+
+
+def test_one_strategy_object_chooses_afresh_for_every_episode():
+    """A controller inserting several pegs reuses its strategy: a missed spiral in one episode must
+    not make the next one skip the spiral."""
+    from pegtube.sim import run_episode
+
+    strategy = make_strategy("adaptive")
+    cfg = InsertionConfig(start_uncertainty_mm=1.5)
+    first = run_episode(PEG, TUBE, (-4.0, 3.0), tilt_deg=7.5, seed=2, strategy=strategy, insertion=cfg)
+    assert first.searches == 2  # the spiral missed, the depth search found it
+    second = run_episode(PEG, TUBE, (0.5, 0.4), tilt_deg=7.5, seed=3, strategy=strategy, insertion=cfg)
+    assert second.extra["adaptive_choice"] == "spiral" and second.success

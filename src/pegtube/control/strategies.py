@@ -256,7 +256,6 @@ class AdaptiveStrategy(SearchStrategy):
 
     def __post_init__(self) -> None:
         self._chosen: SearchStrategy = self.depth
-        self._searches = 0
 
     def expected_s(self, m: MotionLayer) -> tuple[float, float]:
         """(spiral, depth) expected search times [s] for this prior and these parts."""
@@ -267,8 +266,7 @@ class AdaptiveStrategy(SearchStrategy):
         return t_spiral, t_depth
 
     def plan(self, m: MotionLayer) -> None:
-        self._searches += 1
-        if self._searches > 1:  # the first choice did not find it: the depth search from here
+        if m.res.searches > 0:  # this episode's first choice did not find it: the depth search now
             self._chosen = self.depth
             return
         t_spiral, t_depth = self.expected_s(m)
