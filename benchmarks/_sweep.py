@@ -7,6 +7,7 @@ sweep keeps what it ran, and ``summarize`` rebuilds the table and the figure fro
 
 from __future__ import annotations
 
+import argparse
 import csv
 import math
 from collections.abc import Sequence
@@ -125,3 +126,27 @@ def plot(summary: list[dict[str, float]], label: str, title: str, path: Path) ->
     ax.set_xlim(min(xs) - 0.08 * span - 0.5, max(xs) + 0.08 * span + 0.5)
     ax.set_title(title, fontsize=10)
     fig.savefig(path, dpi=120)
+
+
+def main(doc: str, name: str, settings: Sequence[Setting], trials: int, max_offset_mm: float,
+         label: str, unit: str, title: str) -> int:
+    """The command line of a sweep script: run (or ``--summarize`` the CSV), print, plot."""
+    from pegtube._machine import machine_line
+
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--trials", type=int, default=trials, help="seeded starts per setting")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes")
+    ap.add_argument("--summarize", action="store_true", help="only redraw the table and plot from the CSV")
+    a = ap.parse_args()
+    out = Path(__file__).resolve().parent.parent / "docs" / "cycle_time"
+    csv_path, png = out / f"{name}.csv", out / f"{name}.png"
+    if a.summarize:
+        rows = read(csv_path)
+    else:
+        print(machine_line())
+        print(f"{a.trials} seeded starts x {len(settings)} settings, {a.workers} workers")
+        rows = run(settings, a.trials, max_offset_mm, csv_path, a.workers)
+    summary = summarize(rows, label, unit)
+    plot(summary, label, title.format(trials=len(rows) // len(settings)), png)
+    print(f"written {csv_path} and {png}")
+    return 0

@@ -85,6 +85,16 @@ def cell_node(*extra):
     return Proc("-m", "pegtube.robots.ros2_peer", "--offset", *map(str, FIG5), "--max-seconds", "240", *extra)
 
 
+def episode_through_ros2(*node_args):
+    """A Fig. 5 episode through the ROS 2 link against a cell node started with ``node_args``."""
+    node = cell_node(*node_args)
+    try:
+        with Ros2Robot(CFG) as robot:
+            return InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
+    finally:
+        node.close()
+
+
 def test_pose_conversion_is_exact_and_rep103():
     from geometry_msgs.msg import Pose
     from scipy.spatial.transform import Rotation
@@ -111,12 +121,7 @@ def test_pose_conversion_is_exact_and_rep103():
 def test_fig5_episode_through_ros2_is_the_simulated_one():
     from pegtube.sim import run_episode
 
-    node = cell_node()
-    try:
-        with Ros2Robot(CFG) as robot:
-            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
-    finally:
-        node.close()
+    res = episode_through_ros2()
     direct = run_episode(PEG, TUBE, FIG5, seed=0)
     assert res.success and res.evidence["proven"], res.outcome
     assert direct.success
@@ -125,34 +130,19 @@ def test_fig5_episode_through_ros2_is_the_simulated_one():
 
 
 def test_a_wrench_in_the_tool_frame_is_turned_to_the_base():
-    node = cell_node("--wrench-frame", "tool")
-    try:
-        with Ros2Robot(CFG) as robot:
-            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
-    finally:
-        node.close()
+    res = episode_through_ros2("--wrench-frame", "tool")
     assert res.success, res.outcome
 
 
 def test_a_stale_wrench_stamp_is_a_sensor_fault():
-    node = cell_node("--freeze-wrench-after", "3.0")
-    try:
-        with Ros2Robot(CFG) as robot:
-            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
-    finally:
-        node.close()
+    res = episode_through_ros2("--freeze-wrench-after", "3.0")
     assert not res.success and res.fault == "sensor-fault", res.outcome
     assert "old" in res.outcome and res.robot_time_s < 4.0
     assert res.phases[-1].name == "retract"
 
 
 def test_a_nan_wrench_stops_within_a_cycle():
-    node = cell_node("--nan-wrench-after", "3.0")
-    try:
-        with Ros2Robot(CFG) as robot:
-            res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
-    finally:
-        node.close()
+    res = episode_through_ros2("--nan-wrench-after", "3.0")
     assert not res.success and res.fault == "robot-error", res.outcome
     assert "non-finite wrench" in res.outcome
     trace_t = np.asarray(res.trace["time_s"])
