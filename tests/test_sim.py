@@ -149,3 +149,17 @@ def test_block_filter_matches_scipy_sosfilt():
         last = [sosfilt_block(sos, x[i:i + 12], zi) for i in range(0, 240, 12)]
         ref = sosfilt(butter(order, fc, fs=fs, output="sos"), x, axis=0)
         np.testing.assert_allclose(np.array(last), ref[11::12], atol=1e-12)
+
+
+def test_a_phantom_contact_of_the_collider_is_redone_not_simulated():
+    """MuJoCo's multi-contact CCD put the rotating peg's edge contact at the tube's outer edge on
+    the wrong face, 12.3 mm deep: 422 N at the sensor in one step, the peg thrown up 0.2 mm. The
+    cell redoes such a step without multi-contact CCD (the real contact is 1.3 um deep)."""
+    from pegtube.control import InsertionConfig
+
+    res = run_episode(PEG, TUBE, (-4.030496389628057, 12.360634942429295), seed=612176793,
+                      cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=19.34))
+    assert res.extra["phantom_steps"] >= 1  # the configuration still provokes the collider
+    assert res.extra["peak_true_force_n"] < 20.0
+    assert res.extra["max_penetration_mm"] < 0.05
+    assert res.success and res.extra["truly_inserted"]

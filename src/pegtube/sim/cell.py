@@ -44,6 +44,9 @@ mujoco = mujoco_module()
 PHYSICS_DT_S = 0.001
 CONTROL_PERIOD_S = 0.012  # 83.33 Hz: the paper's F/T sampling and a KUKA RSI cycle
 _NOISE_SCALE = np.array([1.0, 1.0, 1.0, 0.01, 0.01, 0.01])  # torques in N m: 1 cm lever
+#: a contact deeper than this [m] is the collider's phantom, not physics (real ones here: < 10 um)
+PHANTOM_DEPTH_M = 5e-4
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 @dataclass(frozen=True)
@@ -131,6 +134,7 @@ class SimCell:
         tadr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
         self._fadr, self._tadr = fadr, tadr
         self._substeps = round(CONTROL_PERIOD_S / m.opt.timestep)
+        self._state = np.empty(mujoco.mj_stateSize(m, _STATE))  # before each step, to redo one
         # hidden positioning error: a fixed part in a ball of the repeatability, plus a slow drift
         v = self.rng.normal(size=3)
         self._err_fixed = imp.repeatability_mm * self.rng.uniform() ** (1 / 3) * v / np.linalg.norm(v)
@@ -170,6 +174,7 @@ class SimCell:
                                                            np.zeros((self._substeps, 6)))
         self._cycles = 0
         self.max_penetration_mm = 0.0
+        self.phantom_steps = 0  # physics steps redone without multi-contact CCD (see _redo_step)
         self.physics_wall_s = 0.0  # wall time spent inside mj_step (for the benchmark)
 
     # --- truth, for evaluation only (the controller never calls these) -----------------------
@@ -263,10 +268,14 @@ class SimCell:
         self._apply_ctrl()  # the set-point holds for the period, like an RSI cycle
         self._move_tube()
         model, step, clock = self.model, mujoco.mj_step, time.perf_counter
+        save, state = mujoco.mj_getState, self._state
         wall = 0.0
         for i in range(n):
             t0 = clock()
+            save(model, d, state, _STATE)
             step(model, d)
+            if d.ncon and d.contact.dist.min() < -PHANTOM_DEPTH_M:
+                self._redo_step()
             wall += clock() - t0
             if ta == fa + 3:  # force then torque, adjacent (the scene's order)
                 sens[i] = d.sensordata[fa:fa + 6]
@@ -313,6 +322,29 @@ class SimCell:
         if imp.drift_mm:
             a = math.exp(-CONTROL_PERIOD_S / imp.drift_time_s)
             self._err_drift = a * self._err_drift + math.sqrt(1 - a * a) * self.rng.normal(0, imp.drift_mm, 3)
+
+    def _redo_step(self) -> None:
+        """Redo the last physics step with single-contact CCD: its contacts held a phantom.
+
+        MuJoCo's multi-contact CCD (4.0.1) can put an edge contact of the peg's cylinder on the
+        wrong face of a tube piece, with a depth of the piece's size: measured 12.3 mm at the
+        outer edge of the paper's tube, which threw the peg up at 0.2 m/s with 420 N at the
+        sensor in one step (cf. google-deepmind/mujoco_warp#1651, "edge contact can be on the
+        wrong face"). The same step without multi-contact CCD finds the real contact (1.3 um).
+        """
+        m, d = self.model, self.data
+        mujoco.mj_setState(m, d, self._state, _STATE)
+        flags = m.opt.disableflags
+        m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_MULTICCD
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            m.opt.disableflags = flags
+        self.phantom_steps += 1
+        if d.ncon and d.contact.dist.min() < -PHANTOM_DEPTH_M:
+            self.unstable = True
+            raise SimulationError(f"a contact {-mm_from_m(float(d.contact.dist.min())):.3f} mm deep at "
+                                  f"t = {self._t:.3f} s, with and without multi-contact CCD")
 
     def stop(self) -> None:
         p = self.read_pose()

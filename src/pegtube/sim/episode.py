@@ -88,6 +88,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         "seed": seed, "final_tcp_mm": [float(v) for v in true],
         "final_radial_error_mm": radial,
         "max_penetration_mm": sim.max_penetration_mm,
+        "phantom_steps": sim.phantom_steps,
         "physics_wall_s": sim.physics_wall_s,
         "peak_true_force_n": sim.peak_true_force_n,
         "reported_success": reported, "truly_inserted": bool(inserted),
