@@ -59,17 +59,29 @@ def _zoom_max(f, lo, hi, n0=4000, keep=8, rounds=40):
     return best
 
 
-def brute_depth(cx, cy, alpha, theta, r, r1, r2, height):
+def brute_depth(cx, cy, alpha, theta, r, r1, r2, height, chamfer=0.0, chamfer_deg=45.0):
     """Depth of the bottom-cap centre at first contact, by dense sampling.
 
     Two families of samples cover every possible first contact of a convex peg with the tube:
     points of the tube's two top edges (each tested against the peg), and points of the peg's
     bottom rim (each tested against the tube and table: a face or the table can only be first
     touched by the peg's rim, since the peg is convex and the faces are planar).
+
+    A chamfer (radial width ``chamfer``, angle ``chamfer_deg`` from the face) adds a cone, which
+    is not planar: its whole surface is sampled in two dimensions (each point tested against the
+    peg), and so are both of its edge circles.
     """
-    def circle(rad):
+    def circle(rad, z=0.0):
         return lambda p: contact_height(
-            rad * np.cos(p[:, 0]), rad * np.sin(p[:, 0]), 0.0, cx, cy, alpha, theta, r)
+            rad * np.cos(p[:, 0]), rad * np.sin(p[:, 0]), z, cx, cy, alpha, theta, r)
+
+    top = r1 + chamfer
+    drop = chamfer * np.tan(np.radians(chamfer_deg))
+
+    def cone(p):
+        rho, psi = p[:, 0], p[:, 1]
+        z = (rho - top) * drop / chamfer
+        return contact_height(rho * np.cos(psi), rho * np.sin(psi), z, cx, cy, alpha, theta, r)
 
     st, ct = np.sin(theta), np.cos(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
@@ -82,10 +94,16 @@ def brute_depth(cx, cy, alpha, theta, r, r1, r2, height):
         y = cy + s_ * sa + t_ * ca
         z = -r * st * np.cos(phi)
         rho = np.hypot(x, y)
-        ground = np.where((rho >= r1) & (rho <= r2), 0.0, -height)  # r2 = inf: a plate
+        ground = np.where((rho >= top) & (rho <= r2), 0.0, -height)  # r2 = inf: a plate
+        if chamfer > 0:
+            on_cone = (rho >= r1) & (rho < top)
+            ground = np.where(on_cone, (rho - top) * drop / chamfer, ground)
         return ground - z
 
-    cands = [_zoom_max(circle(r1), [-np.pi], [np.pi]), _zoom_max(rim, [-np.pi], [np.pi])]
+    cands = [_zoom_max(circle(top), [-np.pi], [np.pi]), _zoom_max(rim, [-np.pi], [np.pi])]
     if np.isfinite(r2):  # a plate has no outer edge
         cands.append(_zoom_max(circle(r2), [-np.pi], [np.pi]))
+    if chamfer > 0:
+        cands.append(_zoom_max(circle(r1, -drop), [-np.pi], [np.pi]))
+        cands.append(_zoom_max(cone, [r1, -np.pi], [top, np.pi], n0=20000))
     return max(cands)

@@ -61,3 +61,73 @@ def test_one_strategy_object_chooses_afresh_for_every_episode():
     assert first.searches == 2  # the spiral missed, the depth search found it
     second = run_episode(PEG, TUBE, (0.5, 0.4), tilt_deg=7.5, seed=3, strategy=strategy, insertion=cfg)
     assert second.extra["adaptive_choice"] == "spiral" and second.success
+
+
+def test_the_ring_covers_sqrt3_reach_and_starts_nearest_the_estimate():
+    """Independently of the strategy: every point within sqrt(3) x the reach of the centre lies
+    within the reach of the centre or of one of the six ring points."""
+    import numpy as np
+
+    from pegtube.control.strategies import hex_ring
+
+    reach = 3.6
+    ring = np.array(hex_ring((1.0, -2.0), reach, 100.0))
+    assert ring.shape == (6, 2)
+    assert np.allclose(np.hypot(ring[:, 0] - 1.0, ring[:, 1] + 2.0), reach)
+    first = math.degrees(math.atan2(ring[0, 1] + 2.0, ring[0, 0] - 1.0))
+    assert abs(pt.estimation.angle_diff_deg(first, 100.0)) < 1e-9
+    rng = np.random.default_rng(5)
+    pts = np.array([1.0, -2.0]) + rng.uniform(-1, 1, (20000, 2)) * math.sqrt(3) * reach
+    pts = pts[np.hypot(pts[:, 0] - 1.0, pts[:, 1] + 2.0) <= math.sqrt(3) * reach * 0.999]
+    centres = np.vstack([[1.0, -2.0], ring])
+    d = np.min(np.hypot(pts[:, None, 0] - centres[None, :, 0], pts[:, None, 1] - centres[None, :, 1]), axis=1)
+    assert d.max() <= reach + 1e-9
+    # and a bit further out some points are not covered: the bound is tight
+    far = np.array([1.0, -2.0]) + 1.05 * math.sqrt(3) * reach * np.array([math.cos(math.radians(130)),
+                                                                      math.sin(math.radians(130))])
+    assert np.min(np.hypot(*(centres - far).T)) > reach
+
+
+def test_beyond_the_reach_of_one_depth_search_the_ring_finds_the_hole():
+    """A hole in a plate 2.8 peg radii from the start (NIST's 4 mm peg): one depth search sees a
+    flat profile; the next search, from the ring, finds and inserts it."""
+    from pegtube.sim import CellConfig, run_episode
+
+    peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
+    res = run_episode(peg, plate, (-5.380641434500464, -1.4482508959216993), tilt_deg=7.5, seed=1430630329,
+                      cell=CellConfig(friction=0.3), strategy=make_strategy("adaptive"),
+                      insertion=InsertionConfig(start_uncertainty_mm=6.482))
+    assert res.extra["adaptive_choice"] == "depth + pattern"
+    assert res.extra["pattern_points"] >= 1 and res.searches >= 2
+    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.extra["peak_true_force_n"] < 30.0
+
+
+def test_a_search_budget_ends_the_search_with_a_timeout_and_retracts():
+    from pegtube.sim import run_episode
+
+    res = run_episode(PEG, TUBE, (-4.0, 3.0), tilt_deg=7.5, seed=3, strategy=make_strategy("spiral"),
+                      insertion=InsertionConfig(max_search_time_s=8.0))
+    assert not res.success and res.fault == "timeout" and "search budget of 8 s" in res.outcome
+    assert 8.0 <= res.robot_time_s < 12.0  # the budget, then the retract
+    assert res.extra["peak_true_force_n"] < 25.0
+
+
+def test_gaussian_start_errors_in_a_campaign_spec():
+    import numpy as np
+
+    spec = CampaignSpec(trials=3000, seed=8, strategies=("depth",), peg_radius_mm=4.0, clearance_mm=0.05,
+                        offset_sigma_mm=2.0, prior_from_offsets=True)
+    ts = make_trials(spec)
+    xy = np.array([[t.offset_x_mm, t.offset_y_mm] for t in ts])
+    assert np.allclose(xy.std(axis=0), 2.0, rtol=0.05) and np.allclose(xy.mean(axis=0), 0.0, atol=0.12)
+    prior = ts[0].extra["start_uncertainty_mm"]
+    assert prior == pytest.approx(math.sqrt(2 * math.log(100)) * 2.0 + 0.5)
+    inside = np.mean(np.hypot(xy[:, 0], xy[:, 1]) <= prior - 0.5)
+    assert 0.985 < inside < 0.995  # the 99 % radius
+    # every other draw of a trial is the one it has without Gaussian offsets
+    plain = make_trials(CampaignSpec(trials=3000, seed=8, strategies=("depth",), peg_radius_mm=4.0,
+                                     clearance_mm=0.05))
+    assert [t.seed for t in ts] == [t.seed for t in plain]
+    with pytest.raises(pt.PegtubeError, match="offset_sigma_mm"):
+        CampaignSpec(offset_sigma_mm=-1.0)

@@ -180,3 +180,57 @@ def test_plate_profile_has_one_minimum_pointing_to_the_hole_up_to_the_capture_ra
     # the same peg on the paper's tube at 15 mm: the deepest point is the outer rim's, not the hole's
     z = pt.depth_profile(peg, PAPER_TUBE, 7.5, (-15.0, 0.0), a).depth_mm
     assert abs(a[int(np.argmin(z))] - 180.0) < 30.0
+
+
+def test_a_chamfered_inner_edge_matches_brute_force_over_the_cone():
+    """Tube(..., chamfer_mm=w, chamfer_angle_deg=beta): the kernel against the reference that
+    samples the chamfer's whole cone in two dimensions (plus its two edge circles and the rim)."""
+    rng = np.random.default_rng(4545)
+    seen = set()
+    for k in range(120):
+        r = rng.uniform(1.5, 20)
+        r1 = r + rng.uniform(0.02, 1.0)
+        w = rng.uniform(0.05, 1.5)
+        beta = rng.choice([45.0, 30.0, rng.uniform(5, 45)])
+        plate = k % 3 == 0
+        r2 = np.inf if plate else r1 + w + rng.uniform(0.5, 5)
+        th = np.deg2rad(rng.choice([rng.uniform(2, 15), rng.uniform(0, 30), 0.0]))
+        # near the bore (peg on the chamfer), near the capture range, and anywhere
+        base = rng.choice([rng.uniform(0, r1 + w - r + 0.3), r1 + r * np.cos(th),
+                           rng.uniform(0, 2 * (r1 + r))])
+        d = abs(base + rng.normal(0, 0.05))
+        ph = rng.uniform(0, 2 * np.pi)
+        a = rng.choice([ph, ph + np.pi, rng.uniform(0, 2 * np.pi)])
+        cx, cy = d * np.cos(ph), d * np.sin(ph)
+        tube = pt.Tube(r1, None if plate else r2, 40.0, chamfer_mm=w, chamfer_angle_deg=beta)
+        got = pt.depth_profile(pt.Peg(r), tube, np.rad2deg(th), (cx, cy), [np.rad2deg(a)])
+        ref = brute_depth(cx, cy, a, th, r, r1, r2, 40.0, chamfer=w, chamfer_deg=beta)
+        assert abs(got.depth_mm[0] - ref) < 1e-6, (r, r1, r2, w, beta, th, cx, cy, a, got.depth_mm[0], ref)
+        seen.add(got.contact[0])
+    assert {"rim-chamfer", "chamfer-edge", "rim-inner-edge"} <= seen, seen
+
+
+def test_a_chamfer_deepens_the_hole_ward_cusp_and_keeps_its_direction():
+    """The chamfer lowers the profile toward the hole (by up to w tan(beta) over the bore) and
+    nowhere else; the deepest hole-ward point still points at the hole."""
+    peg, sharp = PAPER_PEG, PAPER_TUBE
+    cham = pt.Tube(9.70, 12.65, chamfer_mm=0.5)
+    a = np.arange(0.0, 360.0, 0.5)
+    for d in (2.0, 6.0, 9.0):
+        z0 = pt.depth_profile(peg, sharp, 7.5, (-d, 0.0), a).depth_mm
+        z1 = pt.depth_profile(peg, cham, 7.5, (-d, 0.0), a).depth_mm
+        assert np.all(z1 <= z0 + 1e-12) and np.min(z1 - z0) >= -0.5 - 1e-12
+        k = int(np.argmin(z1))
+        assert min(abs(a[k]), abs(a[k] - 360.0)) < 1.0, d
+        assert z0[k] - z1[k] > 1e-3  # the chamfer shows where the hole is
+
+
+def test_chamfer_validation():
+    with pytest.raises(pt.PegtubeError, match=r"chamfer_mm=3.*does not fit the wall"):
+        pt.Tube(9.7, 12.65, chamfer_mm=3.0)
+    with pytest.raises(pt.PegtubeError, match="chamfer_angle_deg"):
+        pt.Tube(9.7, 12.65, chamfer_mm=0.5, chamfer_angle_deg=60.0)
+    with pytest.raises(pt.PegtubeError, match="chamfer_mm"):
+        pt.Tube(9.7, 12.65, chamfer_mm=-0.1)
+    with pytest.raises(pt.PegtubeError, match="paper's model has no chamfer"):
+        pt.depth_profile(PAPER_PEG, pt.Tube(9.7, 12.65, chamfer_mm=0.5), 7.5, (-2.0, 0.0), model="paper")

@@ -130,3 +130,19 @@ def test_a_spiral_that_catches_the_holes_edge_lifts_off_it_and_stays_in_budget()
     row = run_trial(t)
     assert row["success"] and not row["false_success"], row["outcome"]
     assert row["peak_true_force_n"] < 30.0
+
+
+def test_an_advance_beside_a_tight_hole_backs_off_and_spirals_around_the_fit():
+    """NIST's 8 mm peg at 0.057 mm clearance: the line to the fitted position passed 0.07 mm beside
+    the axis, the rim caught the bore's far edge and the lateral force rose to 41.5 N (the force
+    limit stopped it). Now the advance backs off at 10 N and a short spiral around the fitted
+    position finds the hole."""
+    from pegtube.control import InsertionConfig
+    from pegtube.sim import CellConfig, run_episode
+
+    peg, plate = pt.Peg(3.993), pt.Tube.plate(4.05, 23.0)
+    res = run_episode(peg, plate, (-4.214963002840549, 1.9200896769167217), tilt_deg=7.5, seed=1238692222,
+                      cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=8.486))
+    assert res.extra["edge_catches"] >= 1 and res.extra["local_spirals"] == 1
+    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.extra["peak_true_force_n"] < 20.0 and res.searches == 1

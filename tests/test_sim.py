@@ -163,3 +163,27 @@ def test_a_phantom_contact_of_the_collider_is_redone_not_simulated():
     assert res.extra["peak_true_force_n"] < 20.0
     assert res.extra["max_penetration_mm"] < 0.05
     assert res.success and res.extra["truly_inserted"]
+
+
+def test_a_near_centred_tilted_peg_sinking_into_the_bore_during_the_rotation_is_inserted():
+    """0.34 mm from the axis the tilted peg's cross-section (r / cos(tilt) by r) fits the bore: it
+    sinks into the mouth during the rotation at the force loop's free-space speed. That used to be
+    "lost the tube" (no force for 0.3 s while still within the edge's depth range)."""
+    from pegtube.control import InsertionConfig
+
+    res = run_episode(PEG, TUBE, (-0.04060043088551457, -0.3394041255597806), seed=1491789874,
+                      cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=3.53))
+    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.evidence.get("entered_during_rotation")
+
+
+def test_a_tight_prior_does_not_cost_the_fit_its_basin_near_the_axis():
+    """1 mm from the axis with a 3.5 mm prior: the fit's bound was the prior and it failed (70 %
+    inliers), the cusp took the mirror direction and two searches missed. The fit is now bounded
+    by where the peg may be, but never tighter than the default 1.5 r."""
+    from pegtube.control import InsertionConfig
+
+    res = run_episode(PEG, TUBE, (-0.6000530506304393, 0.7591155448761273), seed=1115276697,
+                      cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=3.53))
+    assert res.success and res.searches == 1, res.outcome
+    assert res.estimate["method"] == "auto:fit"

@@ -50,14 +50,21 @@ class CampaignSpec:
         tilt_deg: search tilt (range allowed).
         offset_frac: start offset distance as a fraction of r, drawn in this range (random
             direction).
+        offset_sigma_mm: if > 0, the start offsets are Gaussian instead: x and y drawn
+            independently with this standard deviation [mm] (a vision system's error);
+            ``offset_frac`` is then not used.
         ideal: switch off the imperfections (friction stays).
         force_noise_n: F/T noise, 1 sigma (range allowed; the paper's +-0.15 N is 0.05).
         repeatability_mm: robot repeatability (range allowed; the paper's 0.1).
         friction: peg-tube friction coefficient.
         method: localization method of the depth strategy.
+        max_search_time_s: a cycle-time budget per episode (robot time before the insertion;
+            ``InsertionConfig.max_search_time_s``); 0: none.
         prior_from_offsets: tell every strategy the prior: the start lies within the largest
             drawn offset (+ 0.5 mm for the robot's own error) of the axis
-            (``InsertionConfig.start_uncertainty_mm``). Off: the controller's default, 1.5 r.
+            (``InsertionConfig.start_uncertainty_mm``); with Gaussian offsets, within the radius
+            that holds 99 % of them, sqrt(2 ln 100) sigma = 3.03 sigma (+ 0.5 mm). Off: the
+            controller's default, 1.5 r.
     """
 
     trials: int = 50
@@ -71,12 +78,20 @@ class CampaignSpec:
     tube_height_mm: float = 40.0
     tilt_deg: float | tuple[float, float] = (7.5, 7.5)
     offset_frac: float | tuple[float, float] = (0.0, 1.2)
+    offset_sigma_mm: float = 0.0
     ideal: bool = False
     force_noise_n: float | tuple[float, float] = (0.05, 0.05)
     repeatability_mm: float | tuple[float, float] = (0.1, 0.1)
     friction: float = 0.3
     method: str = "auto"
     prior_from_offsets: bool = False
+    max_search_time_s: float = 0.0
+
+    def prior_radius_mm(self, peg_radius_mm: float) -> float:
+        """The prior radius handed to the strategies with ``prior_from_offsets`` [mm]."""
+        if self.offset_sigma_mm > 0:
+            return math.sqrt(2.0 * math.log(100.0)) * self.offset_sigma_mm + 0.5
+        return self.range_of("offset_frac")[1] * peg_radius_mm + 0.5
 
     def range_of(self, name: str) -> tuple[float, float]:
         """A range field as (low, high) (construction widened single values)."""
@@ -119,6 +134,8 @@ class CampaignSpec:
         check_number("wall_mm", self.wall_mm, lo=0.0, lo_open=True, hi=_BOUNDS["wall_mm"][1])
         check_number("tube_height_mm", self.tube_height_mm, lo=5.0, hi=_BOUNDS["tube_height_mm"][1])
         check_number("friction", self.friction, lo=0.0, hi=2.0)
+        check_number("max_search_time_s", self.max_search_time_s, lo=0.0, hi=3600.0)
+        check_number("offset_sigma_mm", self.offset_sigma_mm, lo=0.0, hi=_MAX_START_MM / 5)
         check_bool("ideal", self.ideal)
         check_bool("plate", self.plate)
         check_bool("prior_from_offsets", self.prior_from_offsets)
@@ -208,11 +225,16 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
         seed = int(rng.integers(0, 2**31 - 1))
         noise = float(rng.uniform(*spec.range_of("force_noise_n")))
         repeat = float(rng.uniform(*spec.range_of("repeatability_mm")))
+        if spec.offset_sigma_mm > 0:  # drawn last: every other draw of the trial stays the same
+            ex, ey = (float(v) for v in rng.normal(0.0, spec.offset_sigma_mm, 2))
+            d, ph = math.hypot(ex, ey), math.atan2(ey, ex)
         for f in spec.faults:
             for s in spec.strategies:
                 outer = math.inf if spec.plate else r + c + spec.wall_mm
-                extra = ({"start_uncertainty_mm": spec.range_of("offset_frac")[1] * r + 0.5}
-                         if spec.prior_from_offsets else {})
+                extra: dict[str, Any] = ({"start_uncertainty_mm": spec.prior_radius_mm(r)}
+                                         if spec.prior_from_offsets else {})
+                if spec.max_search_time_s > 0:
+                    extra["max_search_time_s"] = spec.max_search_time_s
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f, extra))

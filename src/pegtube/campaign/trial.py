@@ -49,7 +49,8 @@ def run_trial(t: TrialSpec) -> dict[str, Any]:
     res = run_episode(Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm),
                       (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
                       insertion=InsertionConfig(method=t.method,
-                                                start_uncertainty_mm=t.extra.get("start_uncertainty_mm")),
+                                                start_uncertainty_mm=t.extra.get("start_uncertainty_mm"),
+                                                max_search_time_s=t.extra.get("max_search_time_s")),
                       strategy=strategy_for(t))
     phases = res.phase_times_s()
     row: dict[str, Any] = {k: v for k, v in asdict(t).items() if k in SPEC_COLUMNS}

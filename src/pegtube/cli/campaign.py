@@ -35,6 +35,8 @@ def register(sub: Any) -> None:
     cp.add_argument("--tilt", type=finite, nargs="+", metavar="DEG", help="value or LOW HIGH (default 7.5)")
     cp.add_argument("--offset-frac", type=finite, nargs="+", metavar="F",
                     help="start offset / peg radius: value or LOW HIGH (default 0 1.2)")
+    cp.add_argument("--offset-sigma", type=finite, metavar="MM",
+                    help="Gaussian start errors instead: 1 sigma per axis [mm] (default: off)")
     cp.add_argument("--friction", type=finite, help="peg-tube friction coefficient (default 0.3)")
     cp.add_argument("--force-noise", type=finite, nargs="+", metavar="N",
                     help="F/T noise, 1 sigma [N]: value or LOW HIGH (default 0.05)")
@@ -77,7 +79,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         base = asdict(CampaignSpec.from_toml(args.config))
     over = {"trials": args.trials, "seed": args.seed, "strategies": args.strategies, "faults": args.faults,
             "peg_radius_mm": args.peg_radius, "clearance_mm": args.clearance, "wall_mm": args.wall,
-            "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "friction": args.friction,
+            "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "offset_sigma_mm": args.offset_sigma,
+            "friction": args.friction,
             "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability}
     base.update({k: v for k, v in over.items() if v is not None})
     _radii(args, base)

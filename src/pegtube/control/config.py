@@ -11,6 +11,8 @@ from typing import Any
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 
 LOCATE_METHODS = ("auto", "argmin", "cusp", "fit", "particle")
+#: the start-position prior when none is given, in peg radii
+DEFAULT_PRIOR_RADII = 1.5
 
 
 def _pos(name: str, v: object) -> float:
@@ -146,6 +148,9 @@ class InsertionConfig:
         wall_speed_mm_s: speed of the guarded lateral moves of that check.
         touch_off_travel_mm: longest guarded descent when the surface height is not given.
         max_searches: rotations allowed per episode.
+        max_search_time_s: a cycle-time budget: the search gives up (retracts, "timeout") once
+            the episode has run this long on the robot's clock before the insertion starts.
+            None: no budget beyond the phases' own timeouts.
         method: localization method for :func:`pegtube.locate`.
         use_offset: move straight to the fitted hole position when the method gives one.
         align_to_tube: straighten to the fitted axis of the tube (a tube not square to the
@@ -158,7 +163,8 @@ class InsertionConfig:
         edge_catch_force_n, edge_catch_lift_mm: in the spiral, a lateral force above this means
             the cap's rim caught the hole's edge: the path stops and the peg lifts by this per
             cycle until the force eases (the lateral force would otherwise grow at speed x
-            stiffness).
+            stiffness). In the advance it means the cap met the far wall of the bore's mouth:
+            the peg backs off until the force halves and holds still under the force loop.
         robot_position_sigma_mm: the robot's own position error over an episode (repeatability
             and drift, rms), added to the estimate's model uncertainty in the controller: the
             profile cannot see it. 0.08 mm was measured on MuJoCo episodes with the paper's
@@ -188,6 +194,7 @@ class InsertionConfig:
     wall_speed_mm_s: float = 1.5
     touch_off_travel_mm: float = 20.0
     max_searches: int = 2
+    max_search_time_s: float | None = None
     method: str = "auto"
     use_offset: bool = True
     align_to_tube: bool = True
@@ -215,7 +222,8 @@ class InsertionConfig:
         check_number("max_searches", self.max_searches, lo=1, hi=100, integer=True)
         if self.surface_z_mm is not None:
             check_number("surface_z_mm", self.surface_z_mm, lo=-1e5, hi=1e5)
-        for name in ("start_uncertainty_mm", "admittance_integral_time_s", "tool_stiffness_n_per_mm"):
+        for name in ("start_uncertainty_mm", "admittance_integral_time_s", "tool_stiffness_n_per_mm",
+                     "max_search_time_s"):
             if getattr(self, name) is not None:
                 _pos(name, getattr(self, name))
         check_choice("method", self.method, LOCATE_METHODS)
@@ -251,7 +259,9 @@ class InsertionConfig:
 
     def prior_radius_mm(self, peg_radius_mm: float) -> float:
         """Radius of the start-position prior (see ``start_uncertainty_mm``)."""
-        return self.start_uncertainty_mm if self.start_uncertainty_mm is not None else 1.5 * peg_radius_mm
+        if self.start_uncertainty_mm is not None:
+            return self.start_uncertainty_mm
+        return DEFAULT_PRIOR_RADII * peg_radius_mm
 
 
 def _from_mapping(cls: Any, data: dict[str, Any], where: str) -> Any:

@@ -187,8 +187,9 @@ class InsertionController:
                     m.straighten(force_control=False)
                 break
             res.searches += 1
-            if res.searches > cfg.max_searches:
-                raise Abort(f"hole not found after {cfg.max_searches} searches", FaultKind.NOT_FOUND)
+            allowed = self.strategy.max_searches(cfg)
+            if res.searches > allowed:
+                raise Abort(f"hole not found after {allowed} searches", FaultKind.NOT_FOUND)
             m.begin(Phase.SETTLE)
             m.hold_force(0.3)
             if self.strategy.find_hole(m):

@@ -71,6 +71,7 @@ class Phase(StrEnum):
 
 
 PHASE_IDS: dict[str, int] = {p.value: i for i, p in enumerate(Phase)}
+_AFTER_SEARCH = frozenset({Phase.INSERT, Phase.VERIFY, Phase.RETRACT})  # not cut by a search budget
 _TOUCH_CYCLES = 2  # consecutive readings above the touch force that count as contact
 DROP_CONFIRM_S = 0.036  # the force must stay low this long to count as the drop (3 cycles at 83 Hz)
 DROP_SINK_MM = 0.05  # ... and the peg sink this far below its height on the face (2x the 5 N sag)
@@ -208,7 +209,10 @@ class MotionLayer:
         self.tare: Tare | None = None
         self._tare_pose: ToolPose | None = None
         self.tube_axis_deg: tuple[float, float] = (0.0, 0.0)  # (tilt, azimuth) of the tube's axis
-        self._envelopes: dict[float, ContactEnvelope] = {}
+        self._envelopes: dict[tuple[float, float], ContactEnvelope] = {}
+        #: how far from the hole's axis a search may start [mm]: the prior radius, or more for a
+        #: strategy that searches on a pattern around the start (set per episode by the strategy)
+        self.search_radius_mm: float | None = None
         self.entered_hole = False  # the last rotation ended with the peg in the hole
         self.res = EpisodeResult()
         self.phase = Phase.TARE
@@ -218,6 +222,7 @@ class MotionLayer:
         """Fresh result, monitors and limits, from the pose the robot is at now."""
         s = self.cfg.safety
         self.res = EpisodeResult()
+        self.search_radius_mm = None
         self.trace: dict[str, list[float]] = {k: [] for k in TRACE_KEYS}
         self.res.trace = self.trace
         self.phase = Phase.TARE
@@ -289,6 +294,11 @@ class MotionLayer:
         while r is None:  # a stale wrench: hold the set-point until a fresh sample (or the limit)
             self._send(self._cmd)
             r = self._sense()
+        budget = self.cfg.max_search_time_s
+        if (budget is not None and self.phase not in _AFTER_SEARCH
+                and self._robot_time() - self.t_start_s > budget):
+            raise Abort(f"timeout: the search budget of {budget:g} s is spent (phase "
+                        f"{self.phase.value})", FaultKind.TIMEOUT)
         return r
 
     def _send(self, target: ToolPose) -> None:
@@ -414,12 +424,24 @@ class MotionLayer:
     # --- geometry ----------------------------------------------------------------------------------
     def envelope(self, tilt_deg: float) -> ContactEnvelope:
         """:func:`contact_envelope` for this tilt (cached)."""
-        key = round(tilt_deg, 9)
+        key = (round(tilt_deg, 9), round(self.prior_radius_mm(), 9))
         if key not in self._envelopes:
-            self._envelopes[key] = contact_envelope(self.peg, self.tube, tilt_deg,
-                                                    self.cfg.prior_radius_mm(self.peg.radius_mm),
+            self._envelopes[key] = contact_envelope(self.peg, self.tube, tilt_deg, key[1],
                                                     self.cfg.drop_depth_mm)
         return self._envelopes[key]
+
+    def prior_radius_mm(self) -> float:
+        """How far from the hole's axis the peg may be now [mm].
+
+        The start lies within the prior radius of the axis (or ``search_radius_mm``, for a
+        strategy searching on a pattern); every move since adds its distance: a re-search after
+        an advance that went the wrong way starts that much further out.
+        """
+        prior = self.cfg.prior_radius_mm(self.peg.radius_mm)
+        if self.search_radius_mm is not None:
+            prior = max(prior, self.search_radius_mm)
+        p, s = self._cmd, self.start_pose
+        return prior + math.hypot(p.x_mm - s.x_mm, p.y_mm - s.y_mm)
 
     def surface(self) -> float:
         """The surface height in use (given, or found by touch-off)."""
@@ -562,7 +584,7 @@ class MotionLayer:
                 raise Abort(f"no contact by z = {zm:.3f} mm although the geometry puts the first contact "
                             f"between {env.lo_mm:+.3f} and {env.hi_mm:+.3f} mm from the surface for any "
                             "start "
-                            f"within {cfg.prior_radius_mm(self.peg.radius_mm):.1f} mm of the axis: the F/T "
+                            f"within {self.prior_radius_mm():.1f} mm of the axis: the F/T "
                             "sensor does not see the contact, or the tube is not where expected",
                             FaultKind.NO_CONTACT)
             if zm < floor:
@@ -615,7 +637,11 @@ class MotionLayer:
                 self.log(f"the peg sank into the hole during the rotation (z = {r.pose.z_mm:.3f} mm, no "
                          "contact force)")
                 break
-            if lost >= lost_max:
+            # below the face with no force, the cap is sinking into the bore's mouth (a start
+            # near the axis: the tilted peg's cross-section, r / cos(tilt) by r, fits the bore)
+            # at the force loop's free-space speed: give it time to get below the face's range
+            sinking = r.pose.z_mm < surf and lost < 4 * lost_max
+            if lost >= lost_max and not sinking:
                 raise Abort(f"lost the tube during the rotation at {r.pose.azimuth_deg:.1f} deg: Fz "
                             f"{fz:.2f} N for {lost} cycles at z = {r.pose.z_mm:.3f} mm: the tube moved, "
                             "or the peg slipped off it", FaultKind.NO_CONTACT)
@@ -704,8 +730,11 @@ class MotionLayer:
         x, y = p.x_mm, p.y_mm
         travelled, below, z_on = 0.0, 0, z_face
         fz = self._last_fz()
+        backing = False
         while travelled < limit:
             v = cfg.move_speed_mm_s if travelled < fast_mm else cfg.advance_speed_mm_s
+            if backing:
+                v = -cfg.advance_speed_mm_s
             step = v * self.period_s
             x += ux * step
             y += uy * step
@@ -713,6 +742,19 @@ class MotionLayer:
             z += adm.dz_mm(fz, self.period_s)
             r = self.step(p.moved(x_mm=x, y_mm=y, z_mm=z))
             fz = r.fz_guarded
+            lateral = math.hypot(r.guarded[0], r.guarded[1])
+            if not backing and lateral > cfg.edge_catch_force_n:
+                # the cap's rim ran into the edge of the bore (the path passes beside the axis by
+                # more than the clearance, and a step of the face at the far edge stops it):
+                # pressed on, the lateral force would grow at speed x stiffness (a plate
+                # campaign: 41.5 N at 0.057 mm clearance). Back off until it eases and give up
+                # this line: the caller searches locally or again.
+                backing = True
+                self.res.extra["edge_catches"] = self.res.extra.get("edge_catches", 0) + 1
+                self.log(f"lateral force {lateral:.1f} N after {travelled:.3f} mm: the rim caught an "
+                         "edge, backing off")
+            elif backing and lateral < 0.5 * cfg.edge_catch_force_n:
+                return False
             below, z_on = self._drop_count(r, below, z_on)
             if self._dropped(r, below, z_on, z_face):
                 self.log(f"force dropped after {travelled:.3f} mm: the peg is over the hole")
@@ -812,6 +854,27 @@ class MotionLayer:
                 return True
             self.check_time(t_end)
         return False
+
+    def local_spiral(self, x_mm: float, y_mm: float, radius_mm: float, pitch_mm: float,
+                     speed_mm_s: float) -> bool:
+        """A short spiral of the straight peg around a fitted hole position; True over the hole.
+
+        Lifts off the face, moves to ``(x_mm, y_mm)`` just above it, touches down (a peg that
+        enters without touching is over the hole) and spirals out to ``radius_mm``.
+        """
+        p = self._cmd
+        lift = p.z_mm + 0.3
+        self.move_to(p.moved(z_mm=lift))
+        self.move_to(self._cmd.moved(x_mm=x_mm, y_mm=y_mm))
+        self.begin(Phase.DESCEND)
+        if not self.guarded_descent(tilted=False):
+            self.log("the peg entered at the fitted hole position without touching")
+            self.evidence["hole_found"] = {"how": "entered at the fitted position",
+                                           "xy_mm": [x_mm, y_mm]}
+            return True
+        self.res.extra["local_spirals"] = self.res.extra.get("local_spirals", 0) + 1
+        self.log(f"spiral around the fitted hole position, out to {radius_mm:.3f} mm")
+        return self.spiral(pitch_mm, speed_mm_s, radius_mm)
 
     def touch(self, azimuth_deg: float, lift_mm: float = 0.4) -> float:
         """Lift, turn the tilted peg to ``azimuth_deg`` in the air, touch down; returns the depth.

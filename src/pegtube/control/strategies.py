@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from pegtube.control.config import DEFAULT_PRIOR_RADII
 from pegtube.control.motion import DROP_CONFIRM_S, MotionLayer, Phase
 from pegtube.control.outcome import Abort, FaultKind
 from pegtube.errors import PegtubeError
@@ -50,6 +51,10 @@ class SearchStrategy(ABC):
     def search_tilt_deg(self, cfg: InsertionConfig) -> float:
         """Tilt at which the peg approaches and touches down."""
         return cfg.tilt_deg
+
+    def max_searches(self, cfg: InsertionConfig) -> int:
+        """Searches allowed in one episode (default: ``cfg.max_searches``)."""
+        return cfg.max_searches
 
     @abstractmethod
     def find_hole(self, m: MotionLayer) -> bool:
@@ -93,6 +98,7 @@ class DepthStrategy(SearchStrategy):
     method: str = "auto"
     use_offset: bool = True
     fit_tube_tilt: bool = True
+    local_spiral: bool = True
     name: ClassVar[str] = "depth"
 
     def find_hole(self, m: MotionLayer) -> bool:
@@ -100,10 +106,12 @@ class DepthStrategy(SearchStrategy):
         if m.entered_hole:
             return _entered(m)
         m.begin(Phase.LOCATE)
+        # the fit's bound: where the peg may be now, but never tighter than the default prior (a
+        # tight bound cost the fit its basin on near-centred profiles: 5 of 60 misses at 1 mm)
         try:
             est = locate(prof["alpha_deg"], prof["depth_mm"], m.peg, m.tube, m.cfg.tilt_deg,
                          self.method, fit_tube_tilt=self.fit_tube_tilt,
-                         max_offset_mm=m.cfg.prior_radius_mm(m.peg.radius_mm))
+                         max_offset_mm=max(m.prior_radius_mm(), DEFAULT_PRIOR_RADII * m.peg.radius_mm))
         except PegtubeError as exc:  # a profile this peg on this tube cannot make
             raise Abort(f"the recorded profile does not fit the parts: {exc}",
                         FaultKind.BAD_CONTACT) from None
@@ -111,9 +119,20 @@ class DepthStrategy(SearchStrategy):
         if m.cfg.align_to_tube and "tube_tilt_deg" in est.details:
             m.set_tube_axis(est.details["tube_tilt_deg"], est.details["tube_tilt_azimuth_deg"])
             m.log(f"tube axis tilted {m.tube_axis_deg[0]:.2f} deg toward {m.tube_axis_deg[1]:.1f} deg")
+        p = m.commanded
         m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None
-        return m.advance(est.hole_direction_deg, dist)
+        if m.advance(est.hole_direction_deg, dist):
+            return True
+        if not (self.local_spiral and dist is not None and est.offset_mm is not None):
+            return False
+        # the line to the fitted position passed beside the hole (its clearance is smaller than
+        # the fit's error plus the robot's): search around that position, not from scratch
+        sigma = float((m.res.estimate or {}).get("offset_sigma_mm") or 0.1)
+        clearance = m.tube.inner_radius_mm - m.peg.radius_mm
+        radius = min(max(3.0 * sigma, 0.15) + clearance, 0.5 * m.peg.radius_mm)
+        pitch, speed = SpiralStrategy().pitch_speed(m)
+        return m.local_spiral(p.x_mm - est.offset_mm[0], p.y_mm - est.offset_mm[1], radius, pitch, speed)
 
 
 @dataclass
@@ -230,9 +249,34 @@ class ParticleStrategy(SearchStrategy):
         return m.advance(est.hole_direction_deg, dist)
 
 
+def depth_reach_mm(peg_radius_mm: float, inner_radius_mm: float, tilt_deg: float) -> float:
+    """How far from the axis one depth search reliably finds the hole [mm].
+
+    The rotating rim sweeps a circle of radius r cos(tilt) around the cap centre; the profile
+    sees the hole while that circle reaches into it, out to R1 + r cos(tilt) (the capture range).
+    9/10 of it: near the limit the rim barely dips into the hole and the fit can take the
+    mirror solution (a plate campaign missed at 0.93 of it).
+    """
+    return 0.9 * (inner_radius_mm + peg_radius_mm * math.cos(math.radians(tilt_deg)))
+
+
+def hex_ring(centre_xy: tuple[float, float], spacing_mm: float,
+             first_deg: float) -> list[tuple[float, float]]:
+    """Six points at ``spacing_mm`` around ``centre_xy``, nearest in angle to ``first_deg`` first.
+
+    With the reach of one search as the spacing, the centre and the ring cover every start
+    within sqrt(3) x the reach of the hole.
+    """
+    angles = [first_deg + 60.0 * k for k in range(6)]
+    order = sorted(range(6), key=lambda k: min(k, 6 - k))  # 0, 1, 5, 2, 4, 3: nearest first
+    cx, cy = centre_xy
+    return [(cx + spacing_mm * math.cos(math.radians(angles[k])),
+             cy + spacing_mm * math.sin(math.radians(angles[k]))) for k in order]
+
+
 @dataclass
 class AdaptiveStrategy(SearchStrategy):
-    """The faster of a short spiral and the depth search, chosen from the prior and the parts.
+    """The fastest of a short spiral, a depth search and depth searches on a pattern.
 
     The start lies within the prior radius R (``InsertionConfig.start_uncertainty_mm``) of the
     hole's axis, at a distance taken as uniform in [0, R] (a campaign's draw; a Gaussian prior
@@ -241,6 +285,11 @@ class AdaptiveStrategy(SearchStrategy):
     search costs its rotation and straightening plus ``depth_overhead_s`` whatever the
     distance. The spiral runs out to R plus ``margin_mm`` only; if it misses, the next search is
     the depth search.
+
+    When R exceeds the reach of one depth search (:func:`depth_reach_mm`), a search that does
+    not find the hole (a flat profile, or an advance that ends beside it) is followed by depth
+    searches from a hexagonal ring of six points around the start, one reach away, the point
+    nearest the last estimated hole direction first: together they cover sqrt(3) x the reach.
 
     Attributes:
         depth_overhead_s: the depth search's time beyond its rotation and straightening (the
@@ -256,6 +305,8 @@ class AdaptiveStrategy(SearchStrategy):
 
     def __post_init__(self) -> None:
         self._chosen: SearchStrategy = self.depth
+        self._pattern: list[tuple[float, float]] = []
+        self._centre: tuple[float, float] | None = None
 
     def expected_s(self, m: MotionLayer) -> tuple[float, float]:
         """(spiral, depth) expected search times [s] for this prior and these parts."""
@@ -265,10 +316,24 @@ class AdaptiveStrategy(SearchStrategy):
         t_depth = m.cfg.rotation_time_s + m.cfg.straighten_time_s + self.depth_overhead_s
         return t_spiral, t_depth
 
+    def reach_mm(self, m: MotionLayer) -> float:
+        """The reach of one depth search on these parts at the search tilt [mm]."""
+        return depth_reach_mm(m.peg.radius_mm, m.tube.inner_radius_mm, m.cfg.tilt_deg)
+
+    def uses_pattern(self, m: MotionLayer) -> bool:
+        """Whether the prior reaches beyond one depth search."""
+        return m.cfg.prior_radius_mm(m.peg.radius_mm) > self.reach_mm(m)
+
+    def max_searches(self, cfg: InsertionConfig) -> int:
+        return cfg.max_searches + 6  # the ring's six points
+
     def plan(self, m: MotionLayer) -> None:
         if m.res.searches > 0:  # this episode's first choice did not find it: the depth search now
             self._chosen = self.depth
+            if self._pattern:
+                self._go_to_next_point(m)
             return
+        self._pattern, self._centre = [], (m.commanded.x_mm, m.commanded.y_mm)
         t_spiral, t_depth = self.expected_s(m)
         prior = m.cfg.prior_radius_mm(m.peg.radius_mm)
         if t_spiral < t_depth:
@@ -276,15 +341,43 @@ class AdaptiveStrategy(SearchStrategy):
             self.spiral.max_radius_mm = prior + self.margin_mm
         else:
             self._chosen = self.depth
+        note = ""
+        if self._chosen is self.depth and self.uses_pattern(m):
+            reach = self.reach_mm(m)
+            m.search_radius_mm = prior + reach
+            self._pattern = hex_ring(self._centre, reach, 0.0)
+            note = f", then a ring of 6 depth searches {reach:.2f} mm around the start if needed"
         m.log(f"adaptive: prior radius {prior:.2f} mm, expected search {t_spiral:.1f} s by spiral, "
-              f"{t_depth:.1f} s by depth: {self._chosen.name}")
-        m.res.extra["adaptive_choice"] = self._chosen.name
+              f"{t_depth:.1f} s by depth: {self._chosen.name}{note}")
+        m.res.extra["adaptive_choice"] = self._chosen.name + (" + pattern" if self._pattern else "")
+
+    def _go_to_next_point(self, m: MotionLayer) -> None:
+        """Lift clear of the face and move above the next point of the ring."""
+        if len(self._pattern) == 6 and m.res.hole_direction_deg is not None and self._centre is not None:
+            # first time on the ring: start with the point nearest the last estimated direction
+            reach = self.reach_mm(m)
+            self._pattern = hex_ring(self._centre, reach, m.res.hole_direction_deg)
+        x, y = self._pattern.pop(0)
+        m.res.extra["pattern_points"] = m.res.extra.get("pattern_points", 0) + 1
+        m.log(f"adaptive: next depth search from ({x:.3f}, {y:.3f}) mm ({len(self._pattern)} left)")
+        clear = (m.surface() + m.cfg.approach_height_mm
+                 + m.peg.radius_mm * math.sin(math.radians(m.cfg.tilt_deg)))
+        p = m.commanded
+        if p.z_mm < clear:
+            m.move_to(p.moved(z_mm=clear))
+        m.move_to(m.commanded.moved(x_mm=x, y_mm=y))
 
     def search_tilt_deg(self, cfg: InsertionConfig) -> float:
         return self._chosen.search_tilt_deg(cfg)
 
     def find_hole(self, m: MotionLayer) -> bool:
-        return self._chosen.find_hole(m)
+        try:
+            return self._chosen.find_hole(m)
+        except Abort as exc:
+            if exc.kind is FaultKind.NOT_FOUND and self._pattern:  # a flat profile: not near here
+                m.log(f"adaptive: {exc}; the pattern goes on")
+                return False
+            raise
 
 
 STRATEGIES: dict[str, type[SearchStrategy]] = {

@@ -41,6 +41,8 @@ OUTER_SIDE = 6  # curved side on the outer edge (peg hanging beside the tube)
 TABLE = 7  # peg dropped into the hole or beside the tube onto the table
 CAP_FACE = 8  # vertical peg: the whole cap flat on the top face
 UNDEFINED = 9  # paper model only: the algorithm has no answer for this pose
+CHAMFER_RIM = 10  # rim of the bottom cap on the chamfer's cone
+CHAMFER_EDGE = 11  # the chamfer's lower edge (where it meets the bore) under the peg
 
 _GRID_SHIFT = 0.3183098861837907  # 1/pi: an irrational fraction of a cell
 _N_SCAN = 32  # grid cells for bracketing the extrema of a degree-2 trigonometric polynomial
@@ -464,5 +466,101 @@ def exact_depth_many_tilts(cx: np.ndarray, cy: np.ndarray, alpha: np.ndarray, th
     """:func:`exact_depth_many` with a tilt per element (for a tube whose axis is not vertical)."""
     for i in range(cx.shape[0]):
         d, c = exact_depth(cx[i], cy[i], alpha[i], theta[i], r, r1, r2, height)
+        depth[i] = d
+        code[i] = c
+
+
+_N_CHAMFER = 512  # rim samples that bracket the maxima of the rim-on-cone height
+_GOLD = 0.3819660112501051  # 2 - golden ratio
+
+
+@njit(cache=True, inline="always")
+def _rim_on_cone(phi: float, cs: float, ct: float, a: float, r: float, rsth: float, r1: float,
+                 r_top: float, tanb: float) -> float:
+    """Cap-centre height at which rim point phi rests on the chamfer's cone; -inf off the cone."""
+    x = cs + a * math.cos(phi)
+    y = ct + r * math.sin(phi)
+    rho = math.sqrt(x * x + y * y)
+    if rho < r1 or rho > r_top:
+        return -math.inf
+    return tanb * (rho - r_top) + rsth * math.cos(phi)
+
+
+@njit(cache=True)
+def chamfer_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float,
+                  r2: float, height: float, width: float, tanb: float) -> tuple:
+    """Exact first contact on a tube whose inner edge has a chamfer (a cone from R1 at depth
+    ``width`` x ``tanb`` up to the face at R1 + ``width``).
+
+    The contact is the highest of: the tube without the chamfer but with the bore widened to
+    R1 + w (the face, its edges, the table); the chamfer's lower edge circle (R1, at depth
+    w tan(beta)), as an edge circle of :func:`exact_depth` lowered by that depth; and the rim
+    resting on the cone. Nothing else can touch first when beta + tilt < 90 deg: on the cap
+    region the height above the cone is convex (cone convex, cap plane linear) and on the side
+    region it falls monotonically away from the rim (the side rises at cot(tilt) > tan(beta)),
+    so neither has an interior maximum. The rim-on-cone maximum is bracketed on 512 rim samples
+    and refined by golden-section search to 1e-12 rad.
+    """
+    r_top = r1 + width
+    depth, code = exact_depth(cx, cy, alpha, theta, r, r_top, r2, height)
+    if code == FACE or code == CAP_FACE:
+        return depth, code  # nothing on the chamfer (below the face) can be higher
+    sth = math.sin(theta)
+    drop = width * tanb
+    if sth <= 0.0:  # vertical peg: the cap is a flat disc; its contact is at the highest cone point
+        d = math.hypot(cx, cy)
+        if d + r >= r1 and d - r <= r_top:
+            zc = tanb * (min(d + r, r_top) - r_top)
+            if zc > depth:
+                return zc, CHAMFER_RIM
+        return depth, code
+    # the chamfer's lower edge, when the lowest rim point is over the bore
+    ca = math.cos(alpha)
+    sa = math.sin(alpha)
+    cs = cx * ca + cy * sa
+    ct = -cx * sa + cy * ca
+    a = r * math.cos(theta)
+    if (cs + a) ** 2 + ct * ct < r1 * r1:
+        d_edge, c_edge = exact_depth(cx, cy, alpha, theta, r, r1, math.inf, height)
+        if c_edge != TABLE and d_edge - drop > depth:
+            depth, code = d_edge - drop, CHAMFER_EDGE
+    # the rim on the cone
+    rsth = r * sth
+    step = 2.0 * _PI / _N_CHAMFER
+    prev2 = _rim_on_cone(-_PI - step, cs, ct, a, r, rsth, r1, r_top, tanb)
+    prev1 = _rim_on_cone(-_PI, cs, ct, a, r, rsth, r1, r_top, tanb)
+    for k in range(1, _N_CHAMFER + 2):
+        phi = -_PI + k * step
+        cur = _rim_on_cone(phi, cs, ct, a, r, rsth, r1, r_top, tanb)
+        if prev1 > -math.inf and prev1 >= prev2 and prev1 >= cur:
+            lo, hi = phi - 2.0 * step, phi
+            x1 = lo + _GOLD * (hi - lo)
+            x2 = hi - _GOLD * (hi - lo)
+            f1 = _rim_on_cone(x1, cs, ct, a, r, rsth, r1, r_top, tanb)
+            f2 = _rim_on_cone(x2, cs, ct, a, r, rsth, r1, r_top, tanb)
+            best = prev1
+            while hi - lo > 1e-12:
+                if f1 >= f2:
+                    hi, x2, f2 = x2, x1, f1
+                    x1 = lo + _GOLD * (hi - lo)
+                    f1 = _rim_on_cone(x1, cs, ct, a, r, rsth, r1, r_top, tanb)
+                else:
+                    lo, x1, f1 = x1, x2, f2
+                    x2 = hi - _GOLD * (hi - lo)
+                    f2 = _rim_on_cone(x2, cs, ct, a, r, rsth, r1, r_top, tanb)
+            best = max(best, f1, f2)
+            if best > depth:
+                depth, code = best, CHAMFER_RIM
+        prev2, prev1 = prev1, cur
+    return depth, code
+
+
+@njit(cache=True)
+def chamfer_depth_many(cx: np.ndarray, cy: np.ndarray, alpha: np.ndarray, theta: np.ndarray,
+                       r: float, r1: float, r2: float, height: float, width: float, tanb: float,
+                       depth: np.ndarray, code: np.ndarray) -> None:
+    """Loop of :func:`chamfer_depth` over flat arrays (``theta``: one tilt per element)."""
+    for i in range(cx.shape[0]):
+        d, c = chamfer_depth(cx[i], cy[i], alpha[i], theta[i], r, r1, r2, height, width, tanb)
         depth[i] = d
         code[i] = c

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pegtube.errors import PegtubeError, check_finite_positive
+from pegtube.errors import PegtubeError, check_finite_positive, check_number
 
 
 @dataclass(frozen=True)
@@ -31,14 +31,22 @@ class Tube:
         outer_radius_mm: outer radius R2 in [mm], > R1; ``None`` (or ``math.inf``) for a hole in
             a plate, which has no outer rim (stored as ``None``).
         height_mm: tube height H in [mm] (a plate's thickness); the table is the plane z = -H.
+        chamfer_mm: radial width w of a chamfer on the inner edge in [mm] (0: a sharp edge). The
+            face then starts at R1 + w and a cone runs down to the bore, which it meets at
+            depth w tan(``chamfer_angle_deg``).
+        chamfer_angle_deg: the chamfer's angle from the face, 0 < angle <= 45 [deg] (45: the
+            usual 45 deg chamfer).
 
     Raises:
-        PegtubeError: on a non-finite or non-positive value, or R1 >= R2.
+        PegtubeError: on a non-finite or non-positive value, R1 >= R2, or a chamfer that does
+            not fit the wall or the height.
     """
 
     inner_radius_mm: float
     outer_radius_mm: float | None
     height_mm: float = 40.0
+    chamfer_mm: float = 0.0
+    chamfer_angle_deg: float = 45.0
 
     def __post_init__(self) -> None:
         for name in ("inner_radius_mm", "height_mm"):
@@ -53,6 +61,27 @@ class Tube:
                 f"inner_radius_mm={self.inner_radius_mm:g} must be smaller than "
                 f"outer_radius_mm={self.outer_radius_mm:g}"
             )
+        object.__setattr__(self, "chamfer_mm", check_number("chamfer_mm", self.chamfer_mm, lo=0.0))
+        object.__setattr__(self, "chamfer_angle_deg", check_number(
+            "chamfer_angle_deg", self.chamfer_angle_deg, lo=0.0, lo_open=True, hi=45.0))
+        if self.chamfer_mm > 0:
+            if self.inner_radius_mm + self.chamfer_mm >= self.outer_bound_mm:
+                raise PegtubeError(f"chamfer_mm={self.chamfer_mm:g} does not fit the wall: R1 + chamfer "
+                                   f"must stay below outer_radius_mm={self.outer_bound_mm:g}")
+            if self.chamfer_depth_mm >= self.height_mm:
+                raise PegtubeError(f"chamfer_mm={self.chamfer_mm:g} at {self.chamfer_angle_deg:g} deg is "
+                                   f"{self.chamfer_depth_mm:g} mm deep; allowed: less than height_mm="
+                                   f"{self.height_mm:g}")
+
+    @property
+    def chamfer_depth_mm(self) -> float:
+        """How far below the face the chamfer meets the bore [mm] (w tan(angle))."""
+        return self.chamfer_mm * math.tan(math.radians(self.chamfer_angle_deg))
+
+    @property
+    def face_inner_radius_mm(self) -> float:
+        """Where the flat face starts [mm]: R1 + the chamfer width."""
+        return self.inner_radius_mm + self.chamfer_mm
 
     @classmethod
     def plate(cls, inner_radius_mm: float, thickness_mm: float = 40.0) -> Tube:
@@ -81,9 +110,11 @@ class Tube:
 
     def describe(self) -> str:
         """``"R1=9.7 R2=12.65 mm"`` or ``"R1=9.7 mm in a plate"``: for titles and messages."""
+        ch = (f", chamfer {self.chamfer_mm:g} mm x {self.chamfer_angle_deg:g} deg"
+              if self.chamfer_mm > 0 else "")
         if self.outer_radius_mm is None:
-            return f"R1={self.inner_radius_mm:g} mm in a plate"
-        return f"R1={self.inner_radius_mm:g} R2={self.outer_radius_mm:g} mm"
+            return f"R1={self.inner_radius_mm:g} mm in a plate{ch}"
+        return f"R1={self.inner_radius_mm:g} R2={self.outer_radius_mm:g} mm{ch}"
 
 
 def check_fit(peg: Peg, tube: Tube) -> None:

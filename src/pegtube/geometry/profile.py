@@ -42,6 +42,8 @@ class ContactState(IntEnum):
     RIM_TABLE = K.TABLE
     CAP_FACE = K.CAP_FACE
     UNDEFINED = K.UNDEFINED
+    RIM_CHAMFER = K.CHAMFER_RIM
+    CHAMFER_EDGE = K.CHAMFER_EDGE
 
     @property
     def label(self) -> str:
@@ -195,7 +197,13 @@ def depth_flat(peg: Peg, tube: Tube, tilt_rad: float | NDArray[np.float64], cx_m
     depth = np.empty(cx_mm.size)
     code = np.empty(cx_mm.size, dtype=np.int8)
     r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_bound_mm
-    if isinstance(tilt_rad, np.ndarray):
+    if tube.chamfer_mm > 0:
+        if model != "exact":
+            raise PegtubeError("the paper's model has no chamfer; use model='exact' for a chamfered tube")
+        theta = np.broadcast_to(np.asarray(tilt_rad, dtype=float), cx_mm.shape).astype(float)
+        K.chamfer_depth_many(cx_mm, cy_mm, alpha_rad, theta, r, r1, r2, tube.height_mm, tube.chamfer_mm,
+                             math.tan(math.radians(tube.chamfer_angle_deg)), depth, code)
+    elif isinstance(tilt_rad, np.ndarray):
         K.exact_depth_many_tilts(cx_mm, cy_mm, alpha_rad, tilt_rad.astype(float), r, r1, r2,
                                  tube.height_mm, depth, code)
     elif model == "exact":

@@ -1,0 +1,239 @@
+"""The public benchmark: round pegs of the NIST assembly task board and the paper's tube.
+
+Protocol (written out in docs/benchmark.md, which this script regenerates):
+
+* Geometries: the four round peg/hole pairs of the NIST task board as dimensioned in the
+  IndustReal assets (``assets/industreal/yaml/industreal_asset_info_pegs.yaml`` of
+  isaac-sim/IsaacGymEnvs: peg and hole diameters, a 23 mm deep hole, simulated as a hole in a
+  plate), and the paper's Fig. 5 tube.
+* Start errors: x and y Gaussian with 1 mm and with 2 mm standard deviation (a vision system's
+  error), one campaign per geometry and sigma, 60 seeded trials each; every strategy runs on the
+  same trials (same start, same seed of the cell's imperfections). Every strategy is told the
+  prior: 99 % of the starts lie within 3.03 sigma (+ 0.5 mm) of the axis.
+* The paper's imperfections (F/T noise 0.05 N, 40 Hz filter, 0.1 mm repeatability, gripper
+  compliance, a tube or plate top that is not flat), friction 0.3, tilt 7.5 deg.
+* A cycle-time budget of 60 s of robot time for the search (then: a failure, "timeout").
+* Success = inserted 12 mm deep *and* proven by the controller's evidence (walls found across
+  the bore); the simulator's truth is recorded beside it (false successes are counted).
+
+Run: ``make benchmark`` (or ``python benchmarks/public_benchmark.py``). Campaign files go to
+docs/benchmark/ and are resumed if interrupted; ``--summarize`` only rewrites the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "docs" / "benchmark"
+DOC = ROOT / "docs" / "benchmark.md"
+STRATEGIES = ("depth", "adaptive", "spiral")
+SIGMAS_MM = (1.0, 2.0)
+TRIALS = 60
+BUDGET_S = 60.0
+SOURCE = ("isaac-sim/IsaacGymEnvs, assets/industreal/yaml/industreal_asset_info_pegs.yaml "
+          "(commit 030a8b1)")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A peg and its hole: diameters [mm] as published; a plate (no outer rim) or a tube."""
+
+    name: str
+    peg_diameter_mm: float
+    hole_diameter_mm: float
+    depth_mm: float
+    outer_diameter_mm: float | None = None  # None: a hole in a plate
+
+    @property
+    def clearance_mm(self) -> float:
+        return 0.5 * (self.hole_diameter_mm - self.peg_diameter_mm)
+
+
+GEOMETRIES = (
+    Geometry("paper_fig5_tube", 18.84, 19.40, 40.0, 25.30),
+    Geometry("nist_round_16mm", 15.983, 16.5, 23.0),
+    Geometry("nist_round_12mm", 11.983, 12.2, 23.0),
+    Geometry("nist_round_8mm", 7.986, 8.1, 23.0),
+    Geometry("nist_round_4mm", 3.988, 4.1, 23.0),
+)
+
+
+def spec_for(g: Geometry, sigma_mm: float, trials: int):  # pegtube imported lazily
+    from pegtube.campaign import CampaignSpec
+
+    tube = ({"plate": True} if g.outer_diameter_mm is None
+            else {"wall_mm": 0.5 * (g.outer_diameter_mm - g.hole_diameter_mm)})
+    return CampaignSpec.from_mapping({
+        "trials": trials, "seed": 1000 + round(10 * sigma_mm), "strategies": list(STRATEGIES),
+        "peg_radius_mm": g.peg_diameter_mm / 2, "clearance_mm": g.clearance_mm,
+        "tube_height_mm": g.depth_mm, "tilt_deg": 7.5, "friction": 0.3, "offset_sigma_mm": sigma_mm,
+        "prior_from_offsets": True, "max_search_time_s": BUDGET_S, **tube})
+
+
+def csv_path(g: Geometry, sigma_mm: float) -> Path:
+    return OUT / f"{g.name}_sigma{sigma_mm:g}mm.csv"
+
+
+def run_all(trials: int, workers: int) -> None:
+    from pegtube.campaign import run_campaign
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    for g in GEOMETRIES:
+        for s in SIGMAS_MM:
+            path = csv_path(g, s)
+            print(f"{g.name}, sigma {s:g} mm -> {path.relative_to(ROOT)}", flush=True)
+            run_campaign(spec_for(g, s, trials), path, workers=workers, resume=path.exists(),
+                         progress=True)
+
+
+def _rows(path: Path) -> list[dict[str, Any]]:
+    from pegtube.campaign.store import ResultStore
+
+    return ResultStore(path).rows() if path.exists() else []
+
+
+def summarize() -> list[dict[str, Any]]:
+    from pegtube.report.campaign_report import wilson_interval
+
+    table = []
+    for g in GEOMETRIES:
+        for s in SIGMAS_MM:
+            rows = _rows(csv_path(g, s))
+            for strat in STRATEGIES:
+                rs = [r for r in rows if r["strategy"] == strat]
+                n = len(rs)
+                k = sum(bool(r["success"]) for r in rs)
+                lo, hi = wilson_interval(k, n) if n else (math.nan, math.nan)
+                t_ok = np.array([float(r["robot_time_s"]) for r in rs if r["success"]], dtype=float)
+                true_f = np.array([float(r["peak_true_force_n"]) for r in rs], dtype=float)
+                table.append({
+                    "geometry": g.name, "sigma_mm": s, "strategy": strat, "n": n, "k": k,
+                    "success": k / n if n else math.nan, "lo": lo, "hi": hi,
+                    "median_s": float(np.median(t_ok)) if t_ok.size else math.nan,
+                    "p90_s": float(np.percentile(t_ok, 90)) if t_ok.size else math.nan,
+                    "max_true_n": float(np.nanmax(true_f)) if true_f.size else math.nan,
+                    "false": sum(bool(r["false_success"]) for r in rs),
+                    "timeouts": sum(r["fault_kind"] == "timeout" for r in rs),
+                })
+    return table
+
+
+def plot(table: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    names = [g.name.replace("nist_round_", "NIST ").replace("paper_fig5_tube", "paper tube")
+             for g in GEOMETRIES]
+    x = np.arange(len(GEOMETRIES))
+    width = 0.26
+    colors = {"depth": "tab:blue", "adaptive": "tab:green", "spiral": "tab:orange"}
+    for col, s in enumerate(SIGMAS_MM):
+        for j, strat in enumerate(STRATEGIES):
+            rows = [next(r for r in table if r["geometry"] == g.name and r["sigma_mm"] == s
+                         and r["strategy"] == strat) for g in GEOMETRIES]
+            succ = np.array([float(r["success"]) for r in rows]) * 100
+            lo = np.array([float(r["lo"]) for r in rows]) * 100
+            hi = np.array([float(r["hi"]) for r in rows]) * 100
+            xs = x + (j - 1) * width
+            axes[0, col].bar(xs, succ, width, color=colors[strat], label=strat)
+            axes[0, col].errorbar(xs, succ, yerr=[succ - lo, hi - succ], fmt="none", ecolor="k",
+                                  capsize=2, lw=0.8)
+            med = np.array([float(r["median_s"]) for r in rows])
+            axes[1, col].bar(xs, med, width, color=colors[strat], label=strat)
+        axes[0, col].set_title(f"start error sigma {s:g} mm per axis", fontsize=10)
+        axes[0, col].set_ylim(0, 105)
+        axes[0, col].set_ylabel("success [%] (95 % Wilson)")
+        axes[1, col].set_ylabel("median robot time of successes [s]")
+        axes[1, col].set_xticks(x, names, rotation=15)
+        axes[1, col].axhline(BUDGET_S, color="0.5", lw=0.8, ls="--")
+    axes[0, 0].legend(loc="lower left", fontsize=8)
+    fig.savefig(path, dpi=110)
+
+
+def write_doc(table: list[dict[str, Any]], machine: str) -> None:
+    lines = [
+        "# Public benchmark: NIST task-board round pegs and the paper's tube",
+        "",
+        "Regenerate: `make benchmark` (runs what is missing from the campaign files in",
+        "`docs/benchmark/`, then rewrites this page; `python benchmarks/public_benchmark.py",
+        "--summarize` only rewrites it).",
+        "",
+        "## Protocol",
+        "",
+        "| | |",
+        "|---|---|",
+        "| geometries | NIST assembly task board round pegs as dimensioned in the IndustReal assets "
+        f"({SOURCE}): diameters below, hole 23 mm deep, simulated as a hole in a plate; and the "
+        "paper's Fig. 5 tube |",
+        f"| start errors | x and y Gaussian, sigma {' and '.join(f'{s:g}' for s in SIGMAS_MM)} mm "
+        "(one campaign each) |",
+        f"| trials | {TRIALS} per geometry and sigma; every strategy on the same seeded trials |",
+        "| prior told to every strategy | 99 % radius of the start error, 3.03 sigma + 0.5 mm |",
+        "| imperfections | the paper's: F/T noise 0.05 N (1 sigma), 1/16 N resolution, 40 Hz "
+        "4th-order filter, 0.1 mm repeatability + drift, gripper compliance, top face not flat; "
+        "friction 0.3 |",
+        "| search | tilt 7.5 deg, rotation 6 s (the paper's defaults); the spiral's pitch 1.5 x clearance, "
+        "speed within the force budget |",
+        f"| cycle-time budget | {BUDGET_S:g} s of robot time before the insertion starts, then a failure |",
+        "| success | inserted 12 mm and proven by the controller (walls found across the bore); "
+        "false successes (reported but not true in the simulator) counted separately |",
+        "",
+        "| geometry | peg d [mm] | hole d [mm] | diametral clearance [mm] |",
+        "|---|---|---|---|",
+    ]
+    for g in GEOMETRIES:
+        lines.append(f"| {g.name} | {g.peg_diameter_mm:g} | {g.hole_diameter_mm:g} | "
+                     f"{g.hole_diameter_mm - g.peg_diameter_mm:.3f} |")
+    lines += ["", "## Results", "", f"Run on {machine}.", "",
+              "| geometry | sigma [mm] | strategy | n | success [95 % CI] | median time [s] | p90 [s] "
+              "| timeouts | max true force [N] | false successes |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in table:
+        if not r["n"]:
+            lines.append(f"| {r['geometry']} | {r['sigma_mm']:g} | {r['strategy']} | 0 | not run | | | | | |")
+            continue
+        lines.append(
+            f"| {r['geometry']} | {r['sigma_mm']:g} | {r['strategy']} | {r['n']} | "
+            f"{100 * float(r['success']):.0f} % [{100 * float(r['lo']):.0f}, {100 * float(r['hi']):.0f}] | "
+            f"{float(r['median_s']):.1f} | {float(r['p90_s']):.1f} | {r['timeouts']} | "
+            f"{float(r['max_true_n']):.1f} | {r['false']} |")
+    lines += ["", "![success and time per geometry](benchmark/benchmark.png)", ""]
+    DOC.write_text("\n".join(lines) + "\n")
+
+
+def main() -> int:
+    from pegtube._machine import machine_line
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--trials", type=int, default=TRIALS, help="trials per geometry and sigma")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes")
+    ap.add_argument("--summarize", action="store_true", help="only rewrite docs/benchmark.md from the CSVs")
+    a = ap.parse_args()
+    machine = machine_line()
+    print(machine)
+    if not a.summarize:
+        run_all(a.trials, a.workers)
+    table = summarize()
+    OUT.mkdir(parents=True, exist_ok=True)
+    plot(table, OUT / "benchmark.png")
+    write_doc(table, machine)
+    for r in table:
+        print(f"{r['geometry']:18s} sigma {r['sigma_mm']:g}  {r['strategy']:9s} n={r['n']:3d}  "
+              f"success {100 * float(r['success']):5.1f} %  median {float(r['median_s']):6.1f} s  "
+              f"max true {float(r['max_true_n']):5.1f} N  false {r['false']}")
+    print(f"written {DOC.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
