@@ -52,6 +52,9 @@ def test_safe_offset_json():
     (["--tilt", "inf", "--offset", "0", "0"], "not a finite number"),
     (["--offset", "0", "0"], "required: --tilt"),
     (["--tilt", "7.5", "--offset", "0"], "--offset"),
+    (["--tilt", "7.5", "--offset", "0", "0", "--chamfer", "3"], "chamfer_mm=3 does not fit the wall"),
+    (["--tilt", "7.5", "--offset", "0", "0", "--chamfer", "0.5", "--chamfer-angle", "60"],
+     "chamfer_angle_deg=60"),
 ])
 def test_bad_input_is_one_line_exit_2(args, needle):
     parts = list(PARTS)
@@ -105,3 +108,12 @@ def test_locate_malformed_csv_is_one_line_exit_2(tmp_path, content, needle):
     proc = run("locate", str(f), *PARTS, "--tilt", "7.5", check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and needle in proc.stderr
+
+
+def test_profile_of_a_chamfered_tube_matches_api():
+    out = run("profile", *PARTS, "--tilt", "7.5", "--offset", "-1.0", "0.5", "--step", "2",
+              "--chamfer", "0.6", "--json")
+    data = json.loads(out.stdout)
+    p = pt.depth_profile(pt.Peg(9.42), pt.Tube(9.70, 12.65, chamfer_mm=0.6), 7.5, (-1.0, 0.5), step_deg=2.0)
+    np.testing.assert_allclose(data["depth_mm"], p.depth_mm)
+    assert "rim-chamfer" in data["contact"] and "chamfer-edge" in data["contact"]

@@ -234,3 +234,23 @@ def test_chamfer_validation():
         pt.Tube(9.7, 12.65, chamfer_mm=-0.1)
     with pytest.raises(pt.PegtubeError, match="paper's model has no chamfer"):
         pt.depth_profile(PAPER_PEG, pt.Tube(9.7, 12.65, chamfer_mm=0.5), 7.5, (-2.0, 0.0), model="paper")
+
+
+def test_safe_offset_and_capture_range_with_a_chamfer():
+    """A chamfer moves the edge the rim must reach out to R1 + w: the plate's capture range grows
+    by w; the tube's exact safe offset is where the outer minimum (unchanged) becomes as deep as
+    the (deepened) hole-ward cusp, so it grows too; the paper's model has no chamfer."""
+    w = 0.5
+    plate = pt.safe_offset(PAPER_PEG, pt.Tube.plate(9.70, 40.0), 7.5)
+    plate_ch = pt.safe_offset(PAPER_PEG, pt.Tube(9.70, None, 40.0, chamfer_mm=w), 7.5)
+    assert plate_ch.exact_mm == pytest.approx(plate.exact_mm + w, abs=1e-12)
+    sharp = pt.safe_offset(PAPER_PEG, PAPER_TUBE, 7.5)
+    ch = pt.safe_offset(PAPER_PEG, pt.Tube(9.70, 12.65, 40.0, chamfer_mm=w), 7.5)
+    assert np.isnan(ch.paper_mm) and ch.exact_mm > sharp.exact_mm
+    # at the chamfered safe offset the two minima are equally deep (an independent dense check)
+    tube = pt.Tube(9.70, 12.65, 40.0, chamfer_mm=w)
+    a = np.arange(0.0, 360.0, 0.05)
+    z = pt.depth_profile(PAPER_PEG, tube, 7.5, (-ch.exact_mm, 0.0), a).depth_mm
+    hole_side = z[(a < 60) | (a > 300)].min()
+    rim_side = z[(a > 90) & (a < 270)].min()
+    assert abs(hole_side - rim_side) < 2e-4

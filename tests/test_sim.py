@@ -187,3 +187,31 @@ def test_a_tight_prior_does_not_cost_the_fit_its_basin_near_the_axis():
                       cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=3.53))
     assert res.success and res.searches == 1, res.outcome
     assert res.estimate["method"] == "auto:fit"
+
+
+def test_ideal_cell_on_a_chamfered_tube_matches_the_exact_chamfered_geometry():
+    """A 0.6 mm x 45 deg chamfer on the inner edge: the simulated profile against the exact
+    chamfered kernel at the measured pose of each sample (<= 5 um RMS, as for the sharp edge),
+    and the chamfer shows: the profile sinks toward the hole deeper than the sharp edge's would.
+
+    At the nominal offset the error would be 32 um RMS: on the 45 deg cone the contact pushes the
+    peg sideways by about 5 N / 200 N/mm (the servo's stiffness), and on the slope a lateral
+    shift is a height change. The measured pose holds that shift; the exact kernel then agrees.
+    """
+    tube = pt.Tube(9.70, 12.65, chamfer_mm=0.6)
+    off = (-1.0, 0.5)  # the tilted rim rests on the cone for half the turn
+    res = run_episode(PEG, tube, off, seed=0, cell=CellConfig(friction=0.3).ideal())
+    a = np.asarray(res.profile["alpha_deg"])
+    d = np.asarray(res.profile["depth_mm"])
+    t_all = np.round(np.asarray(res.trace["time_s"]), 6)
+    idx = np.searchsorted(t_all, np.round(np.asarray(res.profile["time_s"]), 6))
+    xy = np.stack([np.asarray(res.trace["x_mm"])[idx], np.asarray(res.trace["y_mm"])[idx]], -1)
+    assert np.max(np.hypot(*(xy - off).T)) < 0.1
+    exact, code = pt.depth_at(PEG, tube, 7.5, xy, a)
+    err = d - exact
+    assert np.sqrt(np.mean(err**2)) < 0.005 and np.max(np.abs(err)) < 0.012
+    on_chamfer = np.isin(code, [pt.ContactState.RIM_CHAMFER, pt.ContactState.CHAMFER_EDGE])
+    assert on_chamfer.mean() > 0.05
+    sharp = pt.depth_at(PEG, TUBE, 7.5, off, a)[0]
+    assert d.min() < sharp.min() - 0.1
+    assert res.success and res.extra["truly_inserted"], res.outcome

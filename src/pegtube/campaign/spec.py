@@ -47,6 +47,8 @@ class CampaignSpec:
         plate: holes in a plate (no outer rim) instead of tubes; ``outer_radius_mm`` of the
             trials is ``inf``.
         tube_height_mm: tube height H.
+        chamfer_mm, chamfer_angle_deg: a chamfer on the inner edge (radial width, angle from
+            the face); 0: a sharp edge.
         tilt_deg: search tilt (range allowed).
         offset_frac: start offset distance as a fraction of r, drawn in this range (random
             direction).
@@ -76,6 +78,8 @@ class CampaignSpec:
     wall_mm: float = 3.0
     plate: bool = False
     tube_height_mm: float = 40.0
+    chamfer_mm: float = 0.0
+    chamfer_angle_deg: float = 45.0
     tilt_deg: float | tuple[float, float] = (7.5, 7.5)
     offset_frac: float | tuple[float, float] = (0.0, 1.2)
     offset_sigma_mm: float = 0.0
@@ -133,6 +137,9 @@ class CampaignSpec:
             raise PegtubeError(f"tilt_deg={list(tilt)}: allowed 0 < tilt <= 30 (the method needs a tilt)")
         check_number("wall_mm", self.wall_mm, lo=0.0, lo_open=True, hi=_BOUNDS["wall_mm"][1])
         check_number("tube_height_mm", self.tube_height_mm, lo=5.0, hi=_BOUNDS["tube_height_mm"][1])
+        check_number("chamfer_mm", self.chamfer_mm, lo=0.0, hi=5.0 if self.plate else self.wall_mm,
+                     hi_open=not self.plate)
+        check_number("chamfer_angle_deg", self.chamfer_angle_deg, lo=0.0, lo_open=True, hi=45.0)
         check_number("friction", self.friction, lo=0.0, hi=2.0)
         check_number("max_search_time_s", self.max_search_time_s, lo=0.0, hi=3600.0)
         check_number("offset_sigma_mm", self.offset_sigma_mm, lo=0.0, hi=_MAX_START_MM / 5)
@@ -235,6 +242,8 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                                          if spec.prior_from_offsets else {})
                 if spec.max_search_time_s > 0:
                     extra["max_search_time_s"] = spec.max_search_time_s
+                if spec.chamfer_mm > 0:
+                    extra.update(chamfer_mm=spec.chamfer_mm, chamfer_angle_deg=spec.chamfer_angle_deg)
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f, extra))

@@ -46,7 +46,10 @@ def run_trial(t: TrialSpec) -> dict[str, Any]:
         faults=fault_class(t.fault))
     if t.ideal:
         cell = cell.ideal()
-    res = run_episode(Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm),
+    tube = Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm,
+                chamfer_mm=t.extra.get("chamfer_mm", 0.0),
+                chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
+    res = run_episode(Peg(t.peg_radius_mm), tube,
                       (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
                       insertion=InsertionConfig(method=t.method,
                                                 start_uncertainty_mm=t.extra.get("start_uncertainty_mm"),

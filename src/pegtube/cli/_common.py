@@ -89,6 +89,10 @@ def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = Tr
                        help="a hole in a plate (no outer rim) in place of a tube; "
                             "--tube-height is its thickness")
     g.add_argument("--tube-height", type=finite, default=40.0, metavar="MM", help="tube height H")
+    g.add_argument("--chamfer", type=finite, default=0.0, metavar="MM",
+                   help="radial width of a chamfer on the inner edge (default 0: a sharp edge)")
+    g.add_argument("--chamfer-angle", type=finite, default=45.0, metavar="DEG",
+                   help="the chamfer's angle from the face, 0 < angle <= 45 (default 45)")
     if tilt:
         g.add_argument("--tilt", type=finite, required=required, metavar="DEG",
                        help="peg tilt from vertical, 0 <= tilt < 45")
@@ -99,7 +103,7 @@ def parts(args: argparse.Namespace) -> tuple[Any, Any]:
 
     return Peg(radius_mm=args.peg_radius), Tube(
         inner_radius_mm=args.inner_radius, outer_radius_mm=None if args.plate else args.outer_radius,
-        height_mm=args.tube_height)
+        height_mm=args.tube_height, chamfer_mm=args.chamfer, chamfer_angle_deg=args.chamfer_angle)
 
 
 def output_path(path: str | None, suffixes: tuple[str, ...], what: str) -> Path | None:

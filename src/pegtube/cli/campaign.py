@@ -32,6 +32,10 @@ def register(sub: Any) -> None:
                     help="tube outer radius R2, with --inner-radius (instead of --wall)")
     cp.add_argument("--plate", action="store_true",
                     help="holes in a plate (no outer rim) instead of tubes (no --wall/--outer-radius)")
+    cp.add_argument("--chamfer", type=finite, metavar="MM",
+                    help="radial width of a chamfer on the inner edge (default 0: a sharp edge)")
+    cp.add_argument("--chamfer-angle", type=finite, metavar="DEG",
+                    help="the chamfer's angle from the face, 0 < angle <= 45 (default 45)")
     cp.add_argument("--tilt", type=finite, nargs="+", metavar="DEG", help="value or LOW HIGH (default 7.5)")
     cp.add_argument("--offset-frac", type=finite, nargs="+", metavar="F",
                     help="start offset / peg radius: value or LOW HIGH (default 0 1.2)")
@@ -80,6 +84,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     over = {"trials": args.trials, "seed": args.seed, "strategies": args.strategies, "faults": args.faults,
             "peg_radius_mm": args.peg_radius, "clearance_mm": args.clearance, "wall_mm": args.wall,
             "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "offset_sigma_mm": args.offset_sigma,
+            "chamfer_mm": args.chamfer, "chamfer_angle_deg": args.chamfer_angle,
             "friction": args.friction,
             "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability}
     base.update({k: v for k, v in over.items() if v is not None})

@@ -92,6 +92,7 @@ def cmd_safe_offset(args: argparse.Namespace) -> int:
         print("safe offset, paper eq. (20): none (it needs an outer rim; a plate has one minimum)")
         print(f"capture range, exact model:  {s.exact_mm:.4f} mm (beyond it the profile is flat)")
     else:
-        print(f"safe offset, paper eq. (20): {s.paper_mm:.4f} mm")
+        print("safe offset, paper eq. (20): none (the paper's model has no chamfer)" if tube.chamfer_mm > 0
+              else f"safe offset, paper eq. (20): {s.paper_mm:.4f} mm")
         print(f"safe offset, exact model:    {s.exact_mm:.4f} mm")
     return 0

@@ -159,7 +159,8 @@ def cell_from_args(args: argparse.Namespace) -> Any:
     data: dict[str, Any] = {"robot": robot, "parts": {
         "peg_radius_mm": args.peg_radius, "inner_radius_mm": args.inner_radius,
         **({"plate": True} if args.plate else {"outer_radius_mm": args.outer_radius}),
-        "tube_height_mm": args.tube_height}, "search": search}
+        "tube_height_mm": args.tube_height, "chamfer_mm": args.chamfer,
+        "chamfer_angle_deg": args.chamfer_angle}, "search": search}
     if args.ft != "robot":
         ft: dict[str, Any] = {"kind": "ati" if args.ft == "netft" else args.ft, "host": args.ft_host,
                               "port": args.ft_port, "rate_hz": args.ft_rate}

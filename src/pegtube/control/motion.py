@@ -779,7 +779,14 @@ class MotionLayer:
         force too, but it does not sink: it comes back to the face. Over the hole it sinks below
         both the face at the start and its last height on the face. Sinking the drop depth below
         the face counts on its own.
+
+        A chamfered hole lets the straight peg slide down its cone, losing force and sinking, up
+        to the chamfer's depth before the peg is over the bore: nothing above that depth (and a
+        margin) counts.
         """
+        if (self.tube.chamfer_mm > 0 and self.surface_z_mm is not None
+                and r.pose.z_mm > self.surface_z_mm - self.tube.chamfer_depth_mm - DROP_SINK_MM):
+            return False
         if r.pose.z_mm < z_face - self.cfg.drop_depth_mm:
             return True
         return below >= self.drop_cycles and r.pose.z_mm < min(z_on, z_face) - DROP_SINK_MM

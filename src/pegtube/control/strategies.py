@@ -108,9 +108,13 @@ class DepthStrategy(SearchStrategy):
         m.begin(Phase.LOCATE)
         # the fit's bound: where the peg may be now, but never tighter than the default prior (a
         # tight bound cost the fit its basin on near-centred profiles: 5 of 60 misses at 1 mm)
+        # on a chamfer's cone the contact pushes the peg sideways (by F / the lateral stiffness),
+        # which on the slope is a height error the rigid model lacks: a tube-tilt fit took it for
+        # a 3 deg tilt and the insertion jammed. A chamfer guides the peg in without it.
+        tilt_fit = self.fit_tube_tilt and m.tube.chamfer_mm == 0
         try:
             est = locate(prof["alpha_deg"], prof["depth_mm"], m.peg, m.tube, m.cfg.tilt_deg,
-                         self.method, fit_tube_tilt=self.fit_tube_tilt,
+                         self.method, fit_tube_tilt=tilt_fit,
                          max_offset_mm=max(m.prior_radius_mm(), DEFAULT_PRIOR_RADII * m.peg.radius_mm))
         except PegtubeError as exc:  # a profile this peg on this tube cannot make
             raise Abort(f"the recorded profile does not fit the parts: {exc}",
@@ -163,7 +167,14 @@ class SpiralStrategy(SearchStrategy):
     max_radius_mm: float | None = None  # overrides max_radius_factor (the adaptive strategy's prior)
 
     def pitch_speed(self, m: MotionLayer) -> tuple[float, float]:
-        """The pitch [mm] and path speed [mm/s] on these parts."""
+        """The pitch [mm] and path speed [mm/s] on these parts.
+
+        The capture range is the radial clearance, chamfer or not: a chamfer guides a peg in
+        only as far as the lateral stiffness lets the cone's push move it (5 N on a 45 deg cone
+        against the simulated cell's 50 N/mm gripper: 0.1 mm). With the capture taken as the
+        clearance plus the chamfer's width, 2 of 12 spirals on a 0.6 mm chamfer ended "not
+        inserted" (a pass missed, the peg later sank off the outer edge; the proof caught it).
+        """
         clearance = m.tube.inner_radius_mm - m.peg.radius_mm
         pitch = self.pitch_factor * clearance
         speed = min(self.max_speed_mm_s, 2.0 * clearance / max(self.dwell_s, 2 * m.drop_cycles * m.period_s),

@@ -15,6 +15,7 @@ validated on load, with one-line errors that name the table and key::
     peg_radius_mm = 9.42
     inner_radius_mm = 9.70
     outer_radius_mm = 12.65       # or plate = true: a hole in a plate (no outer rim)
+    # chamfer_mm = 0.5            # a chamfer on the inner edge (radial width), chamfer_angle_deg = 45
 
     [search]                      # the procedure: any InsertionConfig field, plus strategy and touch_off
     strategy = "depth"
@@ -118,10 +119,10 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
         link = Ros2Config.from_mapping(robot, f"{where}: [robot]")
     parts = _table(data, "parts", where)
     bad = sorted(set(parts) - {"peg_radius_mm", "inner_radius_mm", "outer_radius_mm", "plate",
-                               "tube_height_mm"})
+                               "tube_height_mm", "chamfer_mm", "chamfer_angle_deg"})
     if bad:
         raise PegtubeError(f"{where}: [parts] unknown keys {bad}; allowed: peg_radius_mm, inner_radius_mm, "
-                           "outer_radius_mm or plate, tube_height_mm")
+                           "outer_radius_mm or plate, tube_height_mm, chamfer_mm, chamfer_angle_deg")
     try:
         plate = check_bool("[parts] plate", parts.get("plate", False))
         if plate and "outer_radius_mm" in parts:
@@ -133,7 +134,8 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
             check_number(f"[parts] {k}", parts[k], lo=0.0, lo_open=True, hi=1e4)
         peg = Peg(parts["peg_radius_mm"])
         tube = Tube(parts["inner_radius_mm"], None if plate else parts["outer_radius_mm"],
-                    parts.get("tube_height_mm", 40.0))
+                    parts.get("tube_height_mm", 40.0), chamfer_mm=parts.get("chamfer_mm", 0.0),
+                    chamfer_angle_deg=parts.get("chamfer_angle_deg", 45.0))
         check_fit(peg, tube)
     except PegtubeError as exc:
         raise PegtubeError(f"{where}: {exc}") from None

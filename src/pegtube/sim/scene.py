@@ -4,7 +4,9 @@
   outer faces tangent to R2 (a plate: the same ring out to :func:`plate_radius_mm`, wider than
   any start; measured: no slower), on a mocap body (static for the physics, movable for the "tube
   moved" fault). A hollow tube is not convex. A ring of convex pieces was the most
-  accurate model measured (shared/notes/mujoco-contact.md); SDFs were ~100x worse.
+  accurate model measured (shared/notes/mujoco-contact.md); SDFs were ~100x worse. A chamfered
+  inner edge cuts each piece's inner top edge by a plane (a pentagonal prism, still convex): the
+  chamfer's cone as 128 flat facets.
 * The table: a plane at z = -H.
 * The robot: a flange on stiff position servos. Slides x, y, z in the world, then hinges for
   azimuth (about z), tilt (about the turned y) and spin (about the peg axis). All pivot at the peg's
@@ -72,15 +74,21 @@ _OPTION = """
 """
 
 
-def _wedge_vertices(r1: float, r2: float, a0: float, a1: float, z0: float, z1: float) -> str:
-    """Vertices of a prism whose inner/outer faces are tangent to r1/r2 on the sector [a0, a1]."""
+def _wedge_vertices(r1: float, r2: float, a0: float, a1: float, z0: float, z1: float,
+                    chamfer: float = 0.0, chamfer_depth: float = 0.0) -> str:
+    """Vertices of a prism whose inner/outer faces are tangent to r1/r2 on the sector [a0, a1].
+
+    With a chamfer (radial width and depth), the inner top edge is cut by a plane from r1 at
+    ``z1 - chamfer_depth`` to r1 + ``chamfer`` at ``z1``: a pentagonal prism, still convex.
+    """
     half = 0.5 * (a1 - a0)
     ri, ro = r1 / math.cos(half), r2 / math.cos(half)
-    pts = []
-    for z in (z0, z1):
-        for rad in (ri, ro):
-            for a in (a0, a1):
-                pts.append(f"{rad * math.cos(a):.9f} {rad * math.sin(a):.9f} {z:.9f}")
+    section = [(ri, z0), (ro, z0), (ro, z1)]
+    if chamfer > 0:
+        section += [((r1 + chamfer) / math.cos(half), z1), (ri, z1 - chamfer_depth)]
+    else:
+        section.append((ri, z1))
+    pts = [f"{rad * math.cos(a):.9f} {rad * math.sin(a):.9f} {z:.9f}" for rad, z in section for a in (a0, a1)]
     return " ".join(pts)
 
 
@@ -98,6 +106,7 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
     c = cfg or SceneConfig()
     r = m_from_mm(peg.radius_mm)
     r1, h = m_from_mm(tube.inner_radius_mm), m_from_mm(tube.height_mm)
+    chamfer, chamfer_depth = m_from_mm(tube.chamfer_mm), m_from_mm(tube.chamfer_depth_mm)
     r2 = m_from_mm(plate_radius_mm(peg) if tube.outer_radius_mm is None else tube.outer_radius_mm)
     length = m_from_mm(c.peg_length_mm)
     n = c.segments
@@ -106,7 +115,8 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
     meshes, geoms = [], []
     for k in range(n if c.tube_present else 0):
         a0, a1 = 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n
-        meshes.append(f'<mesh name="seg{k}" vertex="{_wedge_vertices(r1, r2, a0, a1, -h, bumps[k])}"/>')
+        verts = _wedge_vertices(r1, r2, a0, a1, -h, bumps[k], chamfer, chamfer_depth)
+        meshes.append(f'<mesh name="seg{k}" vertex="{verts}"/>')
         geoms.append(f'<geom name="tube{k}" type="mesh" mesh="seg{k}" class="tube"/>')
     tilt = math.radians(c.tube_tilt_deg)
     az = math.radians(c.tube_tilt_azimuth_deg)
