@@ -131,3 +131,18 @@ def test_gaussian_start_errors_in_a_campaign_spec():
     assert [t.seed for t in ts] == [t.seed for t in plain]
     with pytest.raises(pt.PegtubeError, match="offset_sigma_mm"):
         CampaignSpec(offset_sigma_mm=-1.0)
+
+
+@pytest.mark.parametrize("insertion,choice", [
+    ({"start_sigma_mm": 1.0}, "spiral"),  # E[d^2] = 2 mm^2: the spiral expects 4.3 s
+    ({"start_uncertainty_mm": 3.53}, "depth"),  # the same 99 % radius as uniform: 9.0 s > 8.1 s
+])
+def test_a_gaussian_prior_expects_the_spiral_sooner(insertion, choice):
+    from pegtube.sim import run_episode
+
+    cfg = InsertionConfig(**insertion)
+    assert cfg.prior_radius_mm(9.42) == pytest.approx(3.53, abs=0.01)
+    res = run_episode(PEG, TUBE, (0.8, -0.6), tilt_deg=7.5, seed=4, strategy=make_strategy("adaptive"),
+                      insertion=cfg)
+    assert res.extra["adaptive_choice"] == choice
+    assert res.success and res.evidence["proven"], res.outcome

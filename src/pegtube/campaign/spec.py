@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from pegtube.control.config import GAUSSIAN_99_RADIUS
 from pegtube.control.strategies import STRATEGIES
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 from pegtube.sim.faults import FAULT_CLASSES
@@ -94,7 +95,7 @@ class CampaignSpec:
     def prior_radius_mm(self, peg_radius_mm: float) -> float:
         """The prior radius handed to the strategies with ``prior_from_offsets`` [mm]."""
         if self.offset_sigma_mm > 0:
-            return math.sqrt(2.0 * math.log(100.0)) * self.offset_sigma_mm + 0.5
+            return GAUSSIAN_99_RADIUS * self.offset_sigma_mm + 0.5
         return self.range_of("offset_frac")[1] * peg_radius_mm + 0.5
 
     def range_of(self, name: str) -> tuple[float, float]:
@@ -242,6 +243,8 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                                          if spec.prior_from_offsets else {})
                 if spec.max_search_time_s > 0:
                     extra["max_search_time_s"] = spec.max_search_time_s
+                if spec.prior_from_offsets and spec.offset_sigma_mm > 0:
+                    extra["start_sigma_mm"] = spec.offset_sigma_mm
                 if spec.chamfer_mm > 0:
                     extra.update(chamfer_mm=spec.chamfer_mm, chamfer_angle_deg=spec.chamfer_angle_deg)
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,

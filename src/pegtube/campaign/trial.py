@@ -53,6 +53,7 @@ def run_trial(t: TrialSpec) -> dict[str, Any]:
                       (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
                       insertion=InsertionConfig(method=t.method,
                                                 start_uncertainty_mm=t.extra.get("start_uncertainty_mm"),
+                                                start_sigma_mm=t.extra.get("start_sigma_mm"),
                                                 max_search_time_s=t.extra.get("max_search_time_s")),
                       strategy=strategy_for(t))
     phases = res.phase_times_s()

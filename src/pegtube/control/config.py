@@ -5,6 +5,7 @@ that name the bad value and what is allowed. mm, deg, N, s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -13,6 +14,8 @@ from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 LOCATE_METHODS = ("auto", "argmin", "cusp", "fit", "particle")
 #: the start-position prior when none is given, in peg radii
 DEFAULT_PRIOR_RADII = 1.5
+#: the radius holding 99 % of a 2-D Gaussian's draws, in sigmas: sqrt(2 ln 100)
+GAUSSIAN_99_RADIUS = math.sqrt(2.0 * math.log(100.0))
 
 
 def _pos(name: str, v: object) -> float:
@@ -127,8 +130,11 @@ class InsertionConfig:
             fixture, tube tilt across the peg). A contact outside the geometry's range widened
             by this is an error, and so is no contact below it.
         start_uncertainty_mm: the radius around the tube axis within which the start position is
-            trusted to lie (default: 1.5 peg radii); it bounds where the geometry puts the
-            first contact.
+            trusted to lie (default: 1.5 peg radii, or 3.03 ``start_sigma_mm`` + 0.5 mm); it
+            bounds where the geometry puts the first contact.
+        start_sigma_mm: the start position's error as a Gaussian, 1 sigma per axis [mm] (a
+            vision system's), when known: the adaptive strategy's expected spiral time uses
+            E[d^2] = 2 sigma^2 (a uniform draw within the prior radius R has R^2 / 3).
         approach_height_mm: height above the surface from which the descent starts.
         descent_speed_mm_s: top speed of the force-controlled descent (the paper warns of impact
             thrust: see the force budget).
@@ -178,6 +184,7 @@ class InsertionConfig:
     surface_z_mm: float | None = None
     surface_tolerance_mm: float = 1.0
     start_uncertainty_mm: float | None = None
+    start_sigma_mm: float | None = None
     approach_height_mm: float = 2.0
     descent_speed_mm_s: float = 2.5
     rotation_time_s: float = 6.0
@@ -222,7 +229,8 @@ class InsertionConfig:
         check_number("max_searches", self.max_searches, lo=1, hi=100, integer=True)
         if self.surface_z_mm is not None:
             check_number("surface_z_mm", self.surface_z_mm, lo=-1e5, hi=1e5)
-        for name in ("start_uncertainty_mm", "admittance_integral_time_s", "tool_stiffness_n_per_mm",
+        for name in ("start_uncertainty_mm", "start_sigma_mm", "admittance_integral_time_s",
+                     "tool_stiffness_n_per_mm",
                      "max_search_time_s"):
             if getattr(self, name) is not None:
                 _pos(name, getattr(self, name))
@@ -261,7 +269,16 @@ class InsertionConfig:
         """Radius of the start-position prior (see ``start_uncertainty_mm``)."""
         if self.start_uncertainty_mm is not None:
             return self.start_uncertainty_mm
+        if self.start_sigma_mm is not None:
+            return GAUSSIAN_99_RADIUS * self.start_sigma_mm + 0.5
         return DEFAULT_PRIOR_RADII * peg_radius_mm
+
+    def mean_square_start_mm2(self, peg_radius_mm: float) -> float:
+        """E[d^2] of the start's distance from the axis [mm^2]: 2 sigma^2 for a Gaussian start
+        error, else R^2 / 3 (uniform in distance within the prior radius R)."""
+        if self.start_sigma_mm is not None:
+            return 2.0 * self.start_sigma_mm**2
+        return self.prior_radius_mm(peg_radius_mm) ** 2 / 3.0
 
 
 def _from_mapping(cls: Any, data: dict[str, Any], where: str) -> Any:

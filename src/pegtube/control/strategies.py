@@ -290,9 +290,10 @@ class AdaptiveStrategy(SearchStrategy):
     """The fastest of a short spiral, a depth search and depth searches on a pattern.
 
     The start lies within the prior radius R (``InsertionConfig.start_uncertainty_mm``) of the
-    hole's axis, at a distance taken as uniform in [0, R] (a campaign's draw; a Gaussian prior
-    of sigma s has E[d^2] = 2 s^2 instead of R^2 / 3). The spiral reaches distance d after
-    pi d^2 / (pitch x speed), so its expected search time is pi R^2 / (3 pitch speed); the depth
+    hole's axis, at a distance taken as uniform in [0, R] (a campaign's draw), or Gaussian with
+    ``start_sigma_mm`` per axis. The spiral reaches distance d after pi d^2 / (pitch x speed), so
+    its expected search time is pi E[d^2] / (pitch speed), E[d^2] = R^2 / 3 or 2 sigma^2 (a
+    benchmark at sigma 1 mm chose the depth search from R^2 / 3 and was 5 s slower); the depth
     search costs its rotation and straightening plus ``depth_overhead_s`` whatever the
     distance. The spiral runs out to R plus ``margin_mm`` only; if it misses, the next search is
     the depth search.
@@ -322,8 +323,7 @@ class AdaptiveStrategy(SearchStrategy):
     def expected_s(self, m: MotionLayer) -> tuple[float, float]:
         """(spiral, depth) expected search times [s] for this prior and these parts."""
         pitch, speed = self.spiral.pitch_speed(m)
-        prior = m.cfg.prior_radius_mm(m.peg.radius_mm)
-        t_spiral = math.pi * prior**2 / (3.0 * pitch * speed)
+        t_spiral = math.pi * m.cfg.mean_square_start_mm2(m.peg.radius_mm) / (pitch * speed)
         t_depth = m.cfg.rotation_time_s + m.cfg.straighten_time_s + self.depth_overhead_s
         return t_spiral, t_depth
 
