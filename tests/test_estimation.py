@@ -238,3 +238,24 @@ def test_fitting_the_tube_tilt_removes_the_offset_bias_of_a_tilted_tube():
             if tube_tilt:
                 assert e.details["tube_tilt_deg"] == pytest.approx(0.5, abs=0.2)
     assert min(errs[False]) > 0.2 and max(errs[True]) < 0.2
+
+
+def test_a_dent_in_the_plateau_is_not_a_candidate_minimum():
+    """A profile with one deep, rounded minimum (a compliant small peg near the axis) and a dent of
+    noise in its plateau: the dent has the sharper kink, but it is no minimum (it lies at the top of
+    the profile); the cusp method must point to the deep one."""
+    from pegtube.estimation.minima import candidate_minima, locate_cusp
+    from pegtube.estimation.profile_data import clean_profile
+
+    rng = np.random.default_rng(17)
+    a = np.arange(0.0, 360.0, 0.72)
+    z = 0.86 - 1.1 * np.exp(-0.5 * (((a - 95.0 + 180.0) % 360.0 - 180.0) / 35.0) ** 2)  # rounded
+    z = np.minimum(z, 0.86)
+    z[(a > 258) & (a < 266)] -= np.array([0.0, 0.006, 0.012, 0.018, 0.012, 0.006, 0.0, 0.0, 0.0,
+                                          0.0, 0.0])[: int(np.sum((a > 258) & (a < 266)))]  # a sharp dent
+    z = z + rng.normal(0, 0.002, a.size)
+    p = clean_profile(a, z)
+    cands = candidate_minima(p)
+    assert all(abs(pt.estimation.angle_diff_deg(float(p.alpha_deg[i]), 95.0)) < 20 for i in cands)
+    est = locate_cusp(p)
+    assert est and abs(pt.estimation.angle_diff_deg(est.hole_direction_deg, 95.0)) < 5.0

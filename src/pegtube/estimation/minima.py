@@ -22,6 +22,10 @@ SMOOTH_BANDWIDTH_DEG = 2.0  # Gaussian smoothing used only to find candidate min
 MIN_SEPARATION_DEG = 40.0  # candidate minima closer than this are one minimum
 KINK_WINDOW_DEG = 16.0  # half-width of the window in which a minimum's shape is judged
 KINK_T_MIN = 4.0  # slope jump, in standard errors, needed to call a minimum a cusp
+#: a candidate minimum must dip this fraction of the profile's span below its top: a dent in the
+#: plateau (the rim on the face) is noise, not a minimum (on NIST's 12 mm peg near the axis the cusp
+#: test chose one, 1.1 mm above the deepest point, for its sharper kink)
+MIN_DIP_FRACTION = 0.2
 
 
 def _circ_dist(a: NDArray[np.float64], b: float) -> NDArray[np.float64]:
@@ -47,6 +51,7 @@ def candidate_minima(p: CleanProfile, max_count: int = 3) -> list[int]:
     idx = (np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n
     near = np.abs((a[idx] - a[:, None] + 180.0) % 360.0 - 180.0) < MIN_SEPARATION_DEG / 2
     local = z <= np.where(near, z[idx], np.inf).min(axis=1) + 1e-12  # lowest within +-20 deg
+    local &= z <= z.max() - MIN_DIP_FRACTION * (z.max() - z.min())
     chosen: list[int] = []
     for i in np.flatnonzero(local)[np.argsort(z[local])]:
         if all(_circ_dist(a[[j]], a[i])[0] >= MIN_SEPARATION_DEG for j in chosen):
@@ -152,7 +157,10 @@ def locate_cusp(p: CleanProfile) -> HoleEstimate:
         if len(cands) == 1:
             # a single minimum with no other dip: the peg leans into the hole only once
             only = kinks[0]
-            return HoleEstimate(True, only.alpha0_deg, "cusp", confidence=0.5,
+            # a kink that bends the wrong way (a rounded bottom) has no meaningful apex: the
+            # smoothed minimum is the direction then
+            direction = only.alpha0_deg if only.t_stat > 0 else float(p.alpha_deg[cands[0]])
+            return HoleEstimate(True, direction, "cusp", confidence=0.5,
                                 reason="single minimum without a clear cusp",
                                 n_samples=p.alpha_deg.size, details={"kink_t": only.t_stat})
         return HoleEstimate.failure(
