@@ -146,7 +146,8 @@ def plot(table: list[dict[str, Any]], path: Path) -> None:
             hi = np.array([float(r["hi"]) for r in rows]) * 100
             xs = x + (j - 1) * width
             axes[0, col].bar(xs, succ, width, color=colors[strat], label=strat)
-            axes[0, col].errorbar(xs, succ, yerr=[succ - lo, hi - succ], fmt="none", ecolor="k",
+            err = [np.maximum(succ - lo, 0.0), np.maximum(hi - succ, 0.0)]  # rounding at 0 / 100 %
+            axes[0, col].errorbar(xs, succ, yerr=err, fmt="none", ecolor="k",
                                   capsize=2, lw=0.8)
             med = np.array([float(r["median_s"]) for r in rows])
             axes[1, col].bar(xs, med, width, color=colors[strat], label=strat)

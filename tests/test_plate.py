@@ -132,13 +132,17 @@ def test_a_spiral_that_catches_the_holes_edge_lifts_off_it_and_stays_in_budget()
     assert row["peak_true_force_n"] < 30.0
 
 
-def test_an_advance_beside_a_tight_hole_backs_off_and_spirals_around_the_fit():
+def test_an_advance_beside_a_tight_hole_backs_off_and_spirals_around_the_fit(monkeypatch):
     """NIST's 8 mm peg at 0.057 mm clearance: the line to the fitted position passed 0.07 mm beside
-    the axis, the rim caught the bore's far edge and the lateral force rose to 41.5 N (the force
-    limit stopped it). Now the advance backs off at 10 N and a short spiral around the fitted
-    position finds the hole."""
+    the axis, the rim (of a peg turned to a fitted 0.16 deg tube tilt) caught the bore's far edge and
+    the lateral force rose to 41.5 N (the force limit stopped it). Now the advance backs off at 10 N
+    and a short spiral around the fitted position finds the hole. (The controller now keeps such a
+    peg vertical, since 0.16 deg is below what it resolves; the tilt is forced here to replay it.)"""
+    import pegtube.control.strategies as strategies
     from pegtube.control import InsertionConfig
     from pegtube.sim import CellConfig, run_episode
+
+    monkeypatch.setattr(strategies, "TILT_SIGNAL_MIN_MM", 0.0)
 
     peg, plate = pt.Peg(3.993), pt.Tube.plate(4.05, 23.0)
     res = run_episode(peg, plate, (-4.214963002840549, 1.9200896769167217), tilt_deg=7.5, seed=1238692222,
@@ -146,3 +150,22 @@ def test_an_advance_beside_a_tight_hole_backs_off_and_spirals_around_the_fit():
     assert res.extra["edge_catches"] >= 1 and res.extra["local_spirals"] == 1
     assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
     assert res.extra["peak_true_force_n"] < 20.0 and res.searches == 1
+
+
+def test_a_peg_jammed_in_a_tight_bore_is_backed_out_slowly(monkeypatch):
+    """NIST's 4 mm peg (0.056 mm clearance) straightened to a wrong 0.75 deg tube tilt jams 9 mm
+    deep. Pulled out at the free-move speed it broke loose with 50 N at the sensor; inside the bore
+    the retract now backs out at the wall-probe speed and would stop above the jam force."""
+    import pegtube.control.strategies as strategies
+    from pegtube.control import InsertionConfig
+    from pegtube.sim import CellConfig, run_episode
+
+    monkeypatch.setattr(strategies, "TILT_SIGNAL_MIN_MM", 0.0)  # follow the fitted tilt, as before
+    peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
+    res = run_episode(peg, plate, (-0.3158511500942817, 0.0023266658055258313), tilt_deg=7.5,
+                      seed=1712104667, cell=CellConfig(friction=0.3),
+                      insertion=InsertionConfig(start_uncertainty_mm=3.53, start_sigma_mm=1.0))
+    assert res.fault == "jam", res.outcome
+    assert res.extra["peak_true_force_n"] < 40.0
+    retract = next(p for p in res.phases if p.name == "retract")
+    assert retract.end_s - retract.start_s > 5.0  # ~9 mm at 1.5 mm/s, then the free move

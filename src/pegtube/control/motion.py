@@ -1034,20 +1034,29 @@ class MotionLayer:
         """Back out along the tube's axis to above the approach height (best effort).
 
         Position control with the command limits and basic checks only: after a force-limit stop
-        the force is high at the start of the retract, and moving away is what lowers it.
+        the force is high at the start of the retract, and moving away is what lowers it. Inside
+        the bore it backs out slowly (``wall_speed_mm_s``) and stops if pulling takes more than
+        the jam force: a peg wedged in the bore and pulled at the free-move speed broke loose
+        with 50 N at the sensor (NIST's 4 mm peg after a jam); a peg that will not come out is
+        left for the operator.
         """
         self.begin(Phase.RETRACT)
         try:
+            cfg = self.cfg
             p = self._cmd
             surf = self.surface_z_mm if self.surface_z_mm is not None else p.z_mm
-            top = max(p.z_mm, surf + self.cfg.approach_height_mm + 5.0)
+            top = max(p.z_mm, surf + cfg.approach_height_mm + 5.0)
             # in the hole, back out along its axis; above the face, straight up
-            axis = tool_axis(*self.tube_axis_deg) if p.z_mm < surf else np.array([0.0, 0.0, 1.0])
+            in_bore = p.z_mm < surf - 0.3  # the cap clearly below the face (not pressed onto it)
+            axis = tool_axis(*self.tube_axis_deg) if in_bore else np.array([0.0, 0.0, 1.0])
             dist = (top - p.z_mm) / axis[2]
-            n = math.ceil(dist / (self.cfg.move_speed_mm_s * self.period_s))
+            slow = min(dist, (surf + 0.5 - p.z_mm) / axis[2]) if in_bore else 0.0
             start = np.array([p.x_mm, p.y_mm, p.z_mm])
-            for k in range(n):
-                x, y, z = start + axis * dist * (k + 1) / n
+            done = 0.0
+            while done < dist - 1e-12:
+                speed = cfg.wall_speed_mm_s if done < slow else cfg.move_speed_mm_s
+                done = min(dist, done + speed * self.period_s)
+                x, y, z = start + axis * done
                 target = p.moved(x_mm=float(x), y_mm=float(y), z_mm=float(z))
                 self.limits.check(self._cmd, target)
                 self._send(target)
@@ -1055,6 +1064,15 @@ class MotionLayer:
                 m = self.robot.read_pose()
                 check_pose_finite(m)
                 self._last = m
+                if done < slow:
+                    f = self.robot.read_wrench(filtered=True).as_array() - self._bias(m)
+                    pull = float(np.linalg.norm(f[:3]))
+                    if pull > cfg.safety.jam_force_n:  # nan (a dead sensor) goes on, slowly
+                        self._send(m)  # hold where it is
+                        self.log(f"retract stopped {done:.2f} mm out: pulling takes {pull:.1f} N "
+                                 f"(> {cfg.safety.jam_force_n:g} N), the peg is held in the bore")
+                        self.res.extra["retract_held"] = True
+                        return
         except Exception as exc:  # a failed retract is logged, never raised over the first fault
             self.log(f"retract stopped: {exc}")
         finally:

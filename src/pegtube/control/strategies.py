@@ -61,6 +61,12 @@ class SearchStrategy(ABC):
         """Bring the peg over the hole (True), or ask for a re-search (False)."""
 
 
+#: a fitted tube tilt is followed only if it moves the rim by this much [mm] (r sin(tilt)): below
+#: it the profile cannot tell it from the model's error (a compliant peg pushed sideways by the
+#: edge); NIST's 4 mm peg took such an error for a 0.75 deg tilt and jammed 9 mm deep
+TILT_SIGNAL_MIN_MM = 0.05
+
+
 def _entered(m: MotionLayer) -> bool:
     """The peg slipped into the hole during the rotation: straighten it there; the proof decides."""
     m.evidence["entered_during_rotation"] = True
@@ -121,8 +127,13 @@ class DepthStrategy(SearchStrategy):
                         FaultKind.BAD_CONTACT) from None
         accept_estimate(m, est)
         if m.cfg.align_to_tube and "tube_tilt_deg" in est.details:
-            m.set_tube_axis(est.details["tube_tilt_deg"], est.details["tube_tilt_azimuth_deg"])
-            m.log(f"tube axis tilted {m.tube_axis_deg[0]:.2f} deg toward {m.tube_axis_deg[1]:.1f} deg")
+            lean = est.details["tube_tilt_deg"]
+            if m.peg.radius_mm * math.sin(math.radians(lean)) >= TILT_SIGNAL_MIN_MM:
+                m.set_tube_axis(lean, est.details["tube_tilt_azimuth_deg"])
+                m.log(f"tube axis tilted {m.tube_axis_deg[0]:.2f} deg toward {m.tube_axis_deg[1]:.1f} deg")
+            else:
+                m.log(f"fitted tube tilt {lean:.2f} deg is below what this peg's profile resolves "
+                      f"(r sin(tilt) < {TILT_SIGNAL_MIN_MM:g} mm): the peg stays vertical")
         p = m.commanded
         m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None
