@@ -112,12 +112,14 @@ def summarize() -> list[dict[str, Any]]:
                 k = sum(bool(r["success"]) for r in rs)
                 lo, hi = wilson_interval(k, n) if n else (math.nan, math.nan)
                 t_ok = np.array([float(r["robot_time_s"]) for r in rs if r["success"]], dtype=float)
+                t_all = np.array([float(r["robot_time_s"]) for r in rs], dtype=float)
                 true_f = np.array([float(r["peak_true_force_n"]) for r in rs], dtype=float)
                 table.append({
                     "geometry": g.name, "sigma_mm": s, "strategy": strat, "n": n, "k": k,
                     "success": k / n if n else math.nan, "lo": lo, "hi": hi,
                     "median_s": float(np.median(t_ok)) if t_ok.size else math.nan,
                     "p90_s": float(np.percentile(t_ok, 90)) if t_ok.size else math.nan,
+                    "mean_all_s": float(np.mean(t_all)) if t_all.size else math.nan,
                     "max_true_n": float(np.nanmax(true_f)) if true_f.size else math.nan,
                     "false": sum(bool(r["false_success"]) for r in rs),
                     "timeouts": sum(r["fault_kind"] == "timeout" for r in rs),
@@ -196,17 +198,25 @@ def write_doc(table: list[dict[str, Any]], machine: str) -> None:
         lines.append(f"| {g.name} | {g.peg_diameter_mm:g} | {g.hole_diameter_mm:g} | "
                      f"{g.hole_diameter_mm - g.peg_diameter_mm:.3f} |")
     lines += ["", "## Results", "", f"Run on {machine}.", "",
+              "Times are robot time from the start of the episode (2 mm above the surface) to the end of the "
+              "proof. *median* and *p90* are over the successes (for a strategy that often fails they "
+              "describe only the lucky starts); *mean, all* is over every episode, failures at the time "
+              "they took (a timeout: the 60 s budget plus the retract), the expected cost the adaptive "
+              "strategy minimises.",
+              "",
               "| geometry | sigma [mm] | strategy | n | success [95 % CI] | median time [s] | p90 [s] "
-              "| timeouts | max true force [N] | false successes |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "| mean, all [s] | timeouts | max true force [N] | false successes |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
         if not r["n"]:
-            lines.append(f"| {r['geometry']} | {r['sigma_mm']:g} | {r['strategy']} | 0 | not run | | | | | |")
+            lines.append(f"| {r['geometry']} | {r['sigma_mm']:g} | {r['strategy']} | 0 | not run"
+                         + " |" * 7)
             continue
         lines.append(
             f"| {r['geometry']} | {r['sigma_mm']:g} | {r['strategy']} | {r['n']} | "
             f"{100 * float(r['success']):.0f} % [{100 * float(r['lo']):.0f}, {100 * float(r['hi']):.0f}] | "
-            f"{float(r['median_s']):.1f} | {float(r['p90_s']):.1f} | {r['timeouts']} | "
+            f"{float(r['median_s']):.1f} | {float(r['p90_s']):.1f} | {float(r['mean_all_s']):.1f} | "
+            f"{r['timeouts']} | "
             f"{float(r['max_true_n']):.1f} | {r['false']} |")
     lines += ["", "![success and time per geometry](benchmark/benchmark.png)", ""]
     DOC.write_text("\n".join(lines) + "\n")

@@ -259,3 +259,19 @@ def test_a_dent_in_the_plateau_is_not_a_candidate_minimum():
     assert all(abs(pt.estimation.angle_diff_deg(float(p.alpha_deg[i]), 95.0)) < 20 for i in cands)
     est = locate_cusp(p)
     assert est and abs(pt.estimation.angle_diff_deg(est.hole_direction_deg, 95.0)) < 5.0
+
+
+@pytest.mark.parametrize("d_mm", [14.0, 16.0, 18.0])
+def test_the_shallow_hole_ward_cusp_beyond_the_safe_offset_stays_a_candidate(d_mm):
+    """Beyond 1.45 r on the paper's tube the outer rim's minimum is deep and the hole-ward cusp dips
+    less than 20 % of the span (0.07 mm at 18 mm): it must stay a candidate minimum, or the fit
+    never starts toward the hole (a filter by fraction of the span lost 14 of 16 starts at 1.5-2 r)."""
+    from pegtube.estimation.minima import candidate_minima
+    from pegtube.estimation.profile_data import clean_profile
+
+    a = np.arange(0.0, 360.0, 0.5)
+    z = pt.depth_profile(pt.Peg(9.42), pt.Tube(9.70, 12.65), 7.5, (-d_mm, 0.0), a).depth_mm
+    z = z + np.random.default_rng(2).normal(0.0, 0.003, a.size)
+    p = clean_profile(a, z)
+    dirs = [float(p.alpha_deg[i]) for i in candidate_minima(p)]
+    assert any(abs(pt.estimation.angle_diff_deg(x, 0.0)) < 3.0 for x in dirs), dirs

@@ -22,10 +22,12 @@ SMOOTH_BANDWIDTH_DEG = 2.0  # Gaussian smoothing used only to find candidate min
 MIN_SEPARATION_DEG = 40.0  # candidate minima closer than this are one minimum
 KINK_WINDOW_DEG = 16.0  # half-width of the window in which a minimum's shape is judged
 KINK_T_MIN = 4.0  # slope jump, in standard errors, needed to call a minimum a cusp
-#: a candidate minimum must dip this fraction of the profile's span below its top: a dent in the
-#: plateau (the rim on the face) is noise, not a minimum (on NIST's 12 mm peg near the axis the cusp
-#: test chose one, 1.1 mm above the deepest point, for its sharper kink)
-MIN_DIP_FRACTION = 0.2
+#: a candidate minimum must dip this far [mm] (or 3 noise sigmas, if more) below the profile's top
+#: (its 95th percentile): a dent in the plateau (the rim on the face) is noise, not a minimum (on
+#: NIST's 12 mm peg near the axis the cusp test chose one, 0.01 mm under the top and 1.1 mm above
+#: the deepest point, for its sharper kink). Not a fraction of the span: beyond 1.45 r on the
+#: paper's tube the hole-ward cusp dips less than 20 % of it (the outer rim's minimum is deep)
+MIN_DIP_MM = 0.02
 
 
 def _circ_dist(a: NDArray[np.float64], b: float) -> NDArray[np.float64]:
@@ -51,7 +53,7 @@ def candidate_minima(p: CleanProfile, max_count: int = 3) -> list[int]:
     idx = (np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n
     near = np.abs((a[idx] - a[:, None] + 180.0) % 360.0 - 180.0) < MIN_SEPARATION_DEG / 2
     local = z <= np.where(near, z[idx], np.inf).min(axis=1) + 1e-12  # lowest within +-20 deg
-    local &= z <= z.max() - MIN_DIP_FRACTION * (z.max() - z.min())
+    local &= z <= np.percentile(z, 95.0) - max(MIN_DIP_MM, 3.0 * p.noise_mm)
     chosen: list[int] = []
     for i in np.flatnonzero(local)[np.argsort(z[local])]:
         if all(_circ_dist(a[[j]], a[i])[0] >= MIN_SEPARATION_DEG for j in chosen):
