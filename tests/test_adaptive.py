@@ -89,14 +89,19 @@ def test_the_ring_covers_sqrt3_reach_and_starts_nearest_the_estimate():
 
 
 def test_beyond_the_reach_of_one_depth_search_the_ring_finds_the_hole():
-    """A hole in a plate 2.8 peg radii from the start (NIST's 4 mm peg): one depth search sees a
-    flat profile; the next search, from the ring, finds and inserts it."""
+    """Trial 2 of the public benchmark's NIST 4 mm peg at sigma 2 mm: a hole in a plate 2.3 peg
+    radii from the start. The depth search alone fails ("hole not found after 2 searches"); the
+    adaptive strategy's ring of depth searches finds and inserts it."""
     from pegtube.sim import CellConfig, run_episode
 
     peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
-    res = run_episode(peg, plate, (-5.380641434500464, -1.4482508959216993), tilt_deg=7.5, seed=1430630329,
-                      cell=CellConfig(friction=0.3), strategy=make_strategy("adaptive"),
-                      insertion=InsertionConfig(start_uncertainty_mm=6.482))
+    start = (-4.630269716561829, -0.41224399064470774)
+    ins = InsertionConfig(start_uncertainty_mm=6.569708517540586, start_sigma_mm=2.0, max_search_time_s=60.0)
+    alone = run_episode(peg, plate, start, tilt_deg=7.5, seed=468886862, cell=CellConfig(friction=0.3),
+                        insertion=ins)
+    assert not alone.success and alone.fault == "hole-not-found"
+    res = run_episode(peg, plate, start, tilt_deg=7.5, seed=468886862, cell=CellConfig(friction=0.3),
+                      strategy=make_strategy("adaptive"), insertion=ins)
     assert res.extra["adaptive_choice"] == "depth + pattern"
     assert res.extra["pattern_points"] >= 1 and res.searches >= 2
     assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
