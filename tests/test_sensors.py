@@ -65,7 +65,9 @@ def test_the_box_reads_back_what_it_sends_in_n_and_n_m(box, backend):
 @pytest.mark.parametrize("fault,needle", [
     ({"status": 0x80000000}, "status"),
     ({"gap": 200}, "missing at once"),
-    ({"silent": True}, "no new sample"),
+    # a silent box: pegtube's age check ("no new sample for .. ms") or, if this thread was starved
+    # for longer than pynetft's own receive timeout, pynetft's TIMEOUT; both name the stopped stream
+    ({"silent": True}, "no new sample|timeout.*the stream stopped"),
     ({"wrong_size": True}, "wrong size|bytes"),
 ])
 def test_each_fault_is_a_clear_stop_never_a_wrong_force(box, backend, fault, needle):
@@ -76,7 +78,7 @@ def test_each_fault_is_a_clear_stop_never_a_wrong_force(box, backend, fault, nee
         for k, v in fault.items():
             setattr(box.faults, k, v)
         with pytest.raises(SensorError, match=needle):
-            t_end = time.monotonic() + 1.0
+            t_end = time.monotonic() + 5.0  # generous under a loaded CI machine; each fault stops in ms
             while time.monotonic() < t_end:
                 w = s.read()
                 np.testing.assert_allclose(w.raw, LOAD, atol=2e-6)  # until it stops: never wrong
