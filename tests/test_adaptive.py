@@ -151,3 +151,20 @@ def test_a_gaussian_prior_expects_the_spiral_sooner(insertion, choice):
                       insertion=cfg)
     assert res.extra["adaptive_choice"] == choice
     assert res.success and res.evidence["proven"], res.outcome
+
+
+def test_a_profile_without_a_hole_edge_is_no_estimate_and_the_pattern_goes_on():
+    """Trial 27 of the public benchmark's NIST 4 mm peg at sigma 2 mm. The second search starts
+    beyond the reach of the hole's edge: its profile is noise and the gripper's sway. The fit
+    explained it as flat with the peg 11.2 mm out, at confidence 1, and the advance moved fast
+    toward that, across the hole: 38.4 N true at the far wall. Now such a fit is no estimate, the
+    pattern goes on, and the true force stays far below the limit."""
+    from pegtube.sim import CellConfig, run_episode
+
+    peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
+    ins = InsertionConfig(start_uncertainty_mm=6.569708517540586, start_sigma_mm=2.0, max_search_time_s=60.0)
+    res = run_episode(peg, plate, (0.23512833438024797, -4.464436677841774), tilt_deg=7.5, seed=1600580276,
+                      cell=CellConfig(friction=0.3), strategy=make_strategy("adaptive"), insertion=ins)
+    assert any("the profile shows no hole edge" in line for line in res.log)
+    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.extra["peak_true_force_n"] < 20.0

@@ -260,3 +260,33 @@ def test_stepping_off_a_burr_on_the_face_is_not_the_hole():
     low = [f for f, ph in zip(res.trace["fz_filtered_n"], res.trace["phase"], strict=True)
            if ph == PHASE_IDS["advance"] and f < CFG.drop_force_frac * CFG.contact_force_n]
     assert len(low) >= 2 * ctrl.motion.drop_cycles  # the test did lift the peg off for long enough
+
+
+def _advance_speeds_mm_s(res):
+    """Lateral speeds of the commanded path between cycles of the advance phase [mm/s]."""
+    t, x, y, ph = (np.asarray(res.trace[k]) for k in ("time_s", "x_mm", "y_mm", "phase"))
+    sel = np.flatnonzero(ph == PHASE_IDS["advance"])
+    sel = sel[np.diff(sel, append=-1) == 1]  # consecutive advance cycles
+    return np.hypot(x[sel + 1] - x[sel], y[sel + 1] - y[sel]) / (t[sel + 1] - t[sel])
+
+
+@pytest.mark.parametrize("confidence,fast", [(1.0, True), (0.6, False)])
+def test_the_advance_moves_fast_only_toward_a_confident_estimate(monkeypatch, confidence, fast):
+    """Fast across the face toward the fitted position only if the estimate is trusted: a wrong
+    one's path can cross the hole, where the peg drops in and meets the far wall at that speed."""
+    import pegtube.control.strategies as strategies
+
+    real = strategies.locate
+
+    def with_confidence(*a, **kw):
+        est = real(*a, **kw)
+        return pt.HoleEstimate(**{**est.__dict__, "confidence": confidence})
+
+    monkeypatch.setattr(strategies, "locate", with_confidence)
+    _, res = run(FakeRobot(PEG, TUBE, FIG5))
+    assert res.success, res.outcome
+    top = float(np.max(_advance_speeds_mm_s(res)))
+    if fast:
+        assert top == pytest.approx(CFG.move_speed_mm_s, rel=0.05) and "slow_advances" not in res.extra
+    else:
+        assert top <= CFG.advance_speed_mm_s * 1.05 and res.extra["slow_advances"] == 1

@@ -275,3 +275,20 @@ def test_the_shallow_hole_ward_cusp_beyond_the_safe_offset_stays_a_candidate(d_m
     p = clean_profile(a, z)
     dirs = [float(p.alpha_deg[i]) for i in candidate_minima(p)]
     assert any(abs(pt.estimation.angle_diff_deg(x, 0.0)) < 3.0 for x in dirs), dirs
+
+
+@pytest.mark.parametrize("width_deg,edge", [(2.0, False), (5.0, True)])
+def test_a_dip_the_exact_model_cannot_make_is_no_hole_edge(width_deg, edge):
+    """A 0.03 mm dip on a flat plate profile (NIST 4 mm peg). 5 deg wide, it is the edge of the hole
+    near the capture range, and the fit points to it. 2 deg wide (a burr, a transient) no offset of
+    the exact model makes it: the best fit is flat within the noise, so the profile shows no hole,
+    and auto must say so instead of handing the dip to the cusp or the argmin."""
+    peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
+    a = np.arange(0.0, 360.0, 0.72)
+    dip = np.exp(-0.5 * (((a - 120.0 + 180.0) % 360.0 - 180.0) / width_deg) ** 2)
+    z = 0.25 - 0.03 * dip + np.random.default_rng(0).normal(0.0, 0.004, a.size)
+    est = pt.locate(a, z, peg, plate, 7.5, max_offset_mm=10.0)
+    if edge:
+        assert est and abs(angle_diff_deg(est.hole_direction_deg, 120.0)) < 3.0
+    else:
+        assert not est and est.method == "auto:fit" and "shows no hole edge" in est.reason

@@ -79,6 +79,10 @@ _WALL_CYCLES = 2  # consecutive readings that count as meeting a wall
 # a tare spread below this is arithmetic, not a sensor's noise (real gauges resolve ~1e-3 N): the
 # frozen-sensor check needs noise to tell a live sensor from a frozen one
 FROZEN_ARM_NOISE_N = 1e-4
+#: the advance moves fast toward a fitted hole position only on an estimate this confident: fast
+#: over the hole (a wrong estimate's path crossing it), the peg drops in and meets the far wall at
+#: the fast speed (NIST 4 mm plate: 38.4 N true at 10 mm/s, a confident fit 8.1 mm away)
+FAST_MIN_CONFIDENCE = 0.9
 TRACE_KEYS = ("time_s", "x_mm", "y_mm", "z_mm", "tilt_deg", "azimuth_deg", "fz_raw_n", "fz_filtered_n",
               "phase")
 
@@ -443,6 +447,23 @@ class MotionLayer:
         p, s = self._cmd, self.start_pose
         return prior + math.hypot(p.x_mm - s.x_mm, p.y_mm - s.y_mm)
 
+    def profile_reach_mm(self) -> float:
+        """How far from the axis a peg can be and still touch the hole's edge in the rotation [mm].
+
+        The lowest point of the tilted cap lies r cos(tilt) from its centre; beyond R1 (+ the
+        chamfer) + r cos(tilt) from the axis of a plate's hole it turns on the flat face, beyond
+        R2 + r cos(tilt) of a tube's it touches nothing. A fitted offset farther out is the fit's
+        error, whatever its confidence.
+        """
+        t = self.tube
+        edge = t.outer_radius_mm if t.outer_radius_mm is not None else t.inner_radius_mm + t.chamfer_mm
+        return edge + self.peg.radius_mm * math.cos(math.radians(self.cfg.tilt_deg))
+
+    def offset_plausible(self, distance_mm: float, sigma_mm: float | None) -> bool:
+        """Whether a fitted offset this far from the axis is one the profile can show."""
+        sig = sigma_mm if sigma_mm is not None and math.isfinite(sigma_mm) else 0.0
+        return distance_mm <= self.profile_reach_mm() + 3.0 * sig
+
     def surface(self) -> float:
         """The surface height in use (given, or found by touch-off)."""
         if self.surface_z_mm is None:
@@ -704,12 +725,17 @@ class MotionLayer:
         if force_control:
             self.hold_force(0.25)
 
-    def advance(self, direction_deg: float, distance_mm: float | None = None) -> bool:
+    def advance(self, direction_deg: float, distance_mm: float | None = None,
+                sigma_mm: float | None = None, confidence: float = 1.0) -> bool:
         """Slide the straight peg toward the hole under force control until the force drops.
 
         Returns False after the paper's check (moved more than the peg radius, R1 + r for a plate,
         or past a fitted position, without finding the hole). With an estimated ``distance_mm``
-        the peg moves fast to just short of it, then creeps.
+        the peg moves fast to just short of it (``3 sigma_mm`` and the clearance short), then
+        creeps, but only if the estimate is trusted: ``confidence`` at least
+        :data:`FAST_MIN_CONFIDENCE` and the distance one the profile can show (a peg farther from
+        the axis than ``profile_reach_mm`` does not touch the hole's edge in the rotation). Else
+        it creeps all the way, at the speed at which meeting a wall stays in the force budget.
         """
         cfg = self.cfg
         self.begin(Phase.ADVANCE)
@@ -721,11 +747,24 @@ class MotionLayer:
         phi = math.radians(direction_deg)
         ux, uy = math.cos(phi), math.sin(phi)
         clearance = self.tube.inner_radius_mm - self.peg.radius_mm
-        fast_mm = max(0.0, distance_mm - 3.0 * clearance - 0.3) if distance_mm is not None else 0.0
         # the paper's check: more than a peg radius (a plate has no outer rim, so the profile finds
         # holes out to its capture range R1 + r cos(tilt): that far)
         reach = self.tube.inner_radius_mm + self.peg.radius_mm if self.tube.is_plate else self.peg.radius_mm
-        limit = max(reach, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
+        fast_mm, limit = 0.0, reach
+        if distance_mm is not None:
+            sig = sigma_mm if sigma_mm is not None and math.isfinite(sigma_mm) else 0.0
+            plausible = self.offset_plausible(distance_mm, sigma_mm)
+            if confidence >= FAST_MIN_CONFIDENCE and plausible:
+                fast_mm = max(0.0, distance_mm - max(3.0 * clearance, clearance + 3.0 * sig) - 0.3)
+                limit = max(reach, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
+            else:
+                if plausible:
+                    limit = max(reach, distance_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
+                self.log(f"estimate {distance_mm:.2f} mm away "
+                         + (f"with confidence {confidence:.2f}" if plausible else
+                            f"beyond what the profile can show ({self.profile_reach_mm():.2f} mm)")
+                         + f": creeping at {cfg.advance_speed_mm_s:g} mm/s, no fast move")
+                self.res.extra["slow_advances"] = self.res.extra.get("slow_advances", 0) + 1
         t_end = self.time_budget(fast_mm / cfg.move_speed_mm_s + limit / cfg.advance_speed_mm_s)
         x, y = p.x_mm, p.y_mm
         travelled, below, z_on = 0.0, 0, z_face

@@ -97,6 +97,12 @@ def accept_estimate(m: MotionLayer, est: HoleEstimate) -> None:
                                       if est.offset_mm else ""))
 
 
+def _sigma(m: MotionLayer) -> float | None:
+    """The accepted estimate's position sigma, the robot's own included [mm] (None: not given)."""
+    v = (m.res.estimate or {}).get("offset_sigma_mm")
+    return float(v) if v is not None else None
+
+
 @dataclass
 class DepthStrategy(SearchStrategy):
     """The paper's depth-profile search with a selectable localization method."""
@@ -137,9 +143,10 @@ class DepthStrategy(SearchStrategy):
         p = m.commanded
         m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None
-        if m.advance(est.hole_direction_deg, dist):
+        if m.advance(est.hole_direction_deg, dist, _sigma(m), est.confidence):
             return True
-        if not (self.local_spiral and dist is not None and est.offset_mm is not None):
+        if not (self.local_spiral and dist is not None and est.offset_mm is not None
+                and m.offset_plausible(dist, _sigma(m))):
             return False
         # the line to the fitted position passed beside the hole (its clearance is smaller than
         # the fit's error plus the robot's): search around that position, not from scratch
@@ -268,7 +275,7 @@ class ParticleStrategy(SearchStrategy):
         accept_estimate(m, est)
         m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if est.offset_mm is not None else None
-        return m.advance(est.hole_direction_deg, dist)
+        return m.advance(est.hole_direction_deg, dist, _sigma(m), est.confidence)
 
 
 def depth_reach_mm(peg_radius_mm: float, inner_radius_mm: float, tilt_deg: float) -> float:

@@ -136,6 +136,16 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
     best_cost, hole_dir, best = results[0]
     alt = [t for t in results[1:] if abs(angle_diff_deg(t[1], hole_dir)) > ALTERNATIVE_DEG]
     r_final = best.fun
+    # the best explanation has no hole in it: the fitted profile is flat within the noise (a
+    # peg beyond the reach of the hole's edge, R1 + r cos(tilt) from a plate's axis, turns on the
+    # flat face; its direction is meaningless, whatever the cost gap says: NIST 4 mm plate, a fit
+    # 11.2 mm out with confidence 1 sent the peg fast across the hole)
+    fitted = r_final + p.depth_mm - best.x[2]
+    if float(np.ptp(fitted)) < 3.0 * math.hypot(p.noise_mm, MODEL_FLOOR_MM):
+        return HoleEstimate(False, math.nan, "fit", reason=(
+            f"the profile shows no hole edge: the exact model explains it as flat, with the peg "
+            f"{math.hypot(best.x[0], best.x[1]):.2f} mm from the axis"), n_samples=n,
+            details={"no_edge": True})
     inlier = np.abs(r_final) < 3.0 * scale
     rms = float(np.sqrt(np.mean(r_final[inlier] ** 2))) if inlier.any() else math.inf
     if inlier.mean() < 0.7 or rms > max(3.0 * p.noise_mm, 0.02):

@@ -125,7 +125,7 @@ def _check_scale(clean: CleanProfile, peg: Peg, tube: Tube, tilt: float, max_off
 
 def _auto(clean: CleanProfile, runners: dict[str, Callable[[CleanProfile], HoleEstimate]]) -> HoleEstimate:
     fit = runners["fit"](clean)
-    if fit:
+    if fit or fit.details.get("no_edge"):  # no hole in view: a cusp or argmin would pick noise
         return _tag(fit, "auto:fit")
     cusp = runners["cusp"](clean)
     if cusp:
