@@ -12,6 +12,16 @@ from typing import Any
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 
 LOCATE_METHODS = ("auto", "argmin", "cusp", "fit", "particle")
+ROTATION_STOPS = ("full", "confident")
+#: ``rotation_stop = "confident"``: the first fit of the arc at this much of the turn, then one
+#: every step; two fits in a row must reach the confidence and agree (see arc_stop_sigma_mm).
+#: Measured on exact profiles with 4 um noise on the paper's tube (80 starts 0-r): checks from
+#: 90 deg stop at a median 120 deg, one stop 0.32 mm off; from 150 deg, a median 180 deg, none off
+ARC_FIRST_CHECK_DEG = 120.0
+ARC_CHECK_STEP_DEG = 30.0
+ARC_STOP_CONFIDENCE = 0.99
+ARC_STOP_SIGMA_MIN_MM = 0.02
+ARC_STOP_SIGMA_MAX_MM = 0.1
 #: the start-position prior when none is given, in peg radii
 DEFAULT_PRIOR_RADII = 1.5
 #: the radius holding 99 % of a 2-D Gaussian's draws, in sigmas: sqrt(2 ln 100)
@@ -139,6 +149,13 @@ class InsertionConfig:
         descent_speed_mm_s: top speed of the force-controlled descent (the paper warns of impact
             thrust: see the force budget).
         rotation_time_s: duration of the 360 deg rotation.
+        rotation_stop: ``"full"`` (the paper: one whole turn) or ``"confident"``: from
+            ``ARC_FIRST_CHECK_DEG`` of the turn on, every ``ARC_CHECK_STEP_DEG`` the exact model
+            is fitted to the arc recorded so far (:func:`pegtube.estimation.locate_arc`), and the
+            rotation stops once two fits in a row are confident (``ARC_STOP_CONFIDENCE``), tight
+            (sigma below ``arc_stop_sigma_mm``) and agree within that; else it turns on, and
+            the whole turn is localized as usual. On a real robot the fit runs in a separate
+            process while the rotation goes on; in the simulator, at the checkpoint.
         straighten_time_s: duration of the tilt back to the tube's axis.
         advance_speed_mm_s: creeping speed along the hole direction (the paper's k).
         move_speed_mm_s: speed of free moves above the surface and of the move to a fitted hole
@@ -188,6 +205,7 @@ class InsertionConfig:
     approach_height_mm: float = 2.0
     descent_speed_mm_s: float = 2.5
     rotation_time_s: float = 6.0
+    rotation_stop: str = "full"
     straighten_time_s: float = 0.6
     advance_speed_mm_s: float = 2.0
     move_speed_mm_s: float = 10.0
@@ -235,6 +253,7 @@ class InsertionConfig:
             if getattr(self, name) is not None:
                 _pos(name, getattr(self, name))
         check_choice("method", self.method, LOCATE_METHODS)
+        check_choice("rotation_stop", self.rotation_stop, ROTATION_STOPS)
         check_bool("use_offset", self.use_offset)
         check_bool("align_to_tube", self.align_to_tube)
         if self.touch_force_n >= self.contact_force_n:
@@ -264,6 +283,11 @@ class InsertionConfig:
     def from_mapping(cls, data: dict[str, Any], where: str = "") -> InsertionConfig:
         """Build from a dict (a TOML table), with a ``safety`` sub-table; unknown keys are errors."""
         return _from_mapping(cls, data, where)
+
+    def arc_stop_sigma_mm(self, clearance_mm: float) -> float:
+        """How tight (1 sigma) and how close two arc fits must be to stop the rotation [mm]:
+        half the radial clearance, within 0.02-0.1 mm."""
+        return min(ARC_STOP_SIGMA_MAX_MM, max(ARC_STOP_SIGMA_MIN_MM, 0.5 * clearance_mm))
 
     def prior_radius_mm(self, peg_radius_mm: float) -> float:
         """Radius of the start-position prior (see ``start_uncertainty_mm``)."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from pegtube.control.arcstop import prestart_worker
 from pegtube.control.calibration import GravityModel
 from pegtube.control.config import InsertionConfig
 from pegtube.control.motion import MotionLayer, Phase
@@ -66,6 +67,9 @@ class InsertionController:
     # --- episodes -----------------------------------------------------------------------------
     def run(self) -> EpisodeResult:
         """One peg: search (unless a hole is remembered), insert and prove it."""
+        if self.cfg.rotation_stop == "confident" and not getattr(self.robot, "simulated_time", False):
+            prestart_worker()  # its process starts now, before the first command, not in the loop
+
         def body(m: MotionLayer) -> str:
             m.begin(Phase.TARE)
             m.do_tare()

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from pegtube.control.arcstop import ArcStop
 from pegtube.control.calibration import GravityModel, Tare, tare_from_samples
 from pegtube.control.config import InsertionConfig
 from pegtube.control.force import Admittance
@@ -624,8 +625,12 @@ class MotionLayer:
                 z += adm.dz_mm(r.fz_guarded, self.period_s)
             r = self.step(p.moved(z_mm=z))
 
-    def rotate_record(self) -> dict[str, list[float]]:
-        """The tilted 360 deg rotation under force control; returns and stores the samples."""
+    def rotate_record(self, stop: ArcStop | None = None) -> dict[str, list[float]]:
+        """The tilted 360 deg rotation under force control; returns and stores the samples.
+
+        With ``stop`` (``rotation_stop = "confident"``) the rotation ends as soon as its rule is
+        met; the arc turned is ``res.extra["rotation_arc_deg"]``.
+        """
         cfg = self.cfg
         self.begin(Phase.ROTATE)
         adm = self._admittance(cfg.contact_force_n, 5.0)
@@ -643,6 +648,9 @@ class MotionLayer:
         below_face = surf - self.peg.radius_mm * math.sin(math.radians(p.tilt_deg)) - cfg.drop_depth_mm
         lost, lost_max = 0, max(3, round(0.3 / self.period_s))
         self.entered_hole = False
+        if stop is not None:
+            stop.start()
+        turned = 0.0
         for k in range(n):
             z += adm.dz_mm(fz, self.period_s)
             r = self.step(p.moved(z_mm=z, azimuth_deg=(a0 + 360.0 * (k + 1) / n) % 360.0))
@@ -677,7 +685,15 @@ class MotionLayer:
             prof["fz_raw_n"].append(float(r.raw[2]))
             prof["fz_filtered_n"].append(fz)
             prof["time_s"].append(r.time_s)
+            turned = 360.0 * (k + 1) / n
+            if stop is not None and stop.poll(turned, prof["alpha_deg"], prof["depth_mm"]):
+                self.log(f"the fits of the arc agree after {turned:.0f} deg of the turn: rotation stopped")
+                break
             self.check_time(t_end)
+        if stop is not None:
+            stop.cancel()
+            self.res.extra["rotation_arc_deg"] = turned
+            self.res.extra["arc_fits"] = self.res.extra.get("arc_fits", 0) + len(stop.fits)
         self.res.profile = prof
         return prof
 

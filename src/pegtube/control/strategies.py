@@ -20,6 +20,7 @@ under every cycle), so any :class:`Robot` can run any strategy.
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from pegtube.control.arcstop import ArcStop, fit_arc
 from pegtube.control.config import DEFAULT_PRIOR_RADII
 from pegtube.control.motion import DROP_CONFIRM_S, MotionLayer, Phase
 from pegtube.control.outcome import Abort, FaultKind
@@ -114,7 +116,17 @@ class DepthStrategy(SearchStrategy):
     name: ClassVar[str] = "depth"
 
     def find_hole(self, m: MotionLayer) -> bool:
-        prof = m.rotate_record()
+        tilt_fit = self.fit_tube_tilt and m.tube.chamfer_mm == 0
+        bound = max(m.prior_radius_mm(), DEFAULT_PRIOR_RADII * m.peg.radius_mm)
+        stop = None
+        if m.cfg.rotation_stop == "confident" and self.method in ("auto", "fit"):
+            # without the tube's tilt: two more unknowns are poorly held by an arc (a fit of 150 deg
+            # put a square tube at 3.5 deg, beyond the fixture check); the whole turn fits it
+            fit = functools.partial(fit_arc, peg=m.peg, tube=m.tube, tilt_deg=m.cfg.tilt_deg,
+                                    fit_tube_tilt=False, max_offset_mm=bound)
+            stop = ArcStop(fit, m.cfg.arc_stop_sigma_mm(m.tube.inner_radius_mm - m.peg.radius_mm),
+                           asynchronous=not getattr(m.robot, "simulated_time", False))
+        prof = m.rotate_record(stop)
         if m.entered_hole:
             return _entered(m)
         m.begin(Phase.LOCATE)
@@ -123,11 +135,10 @@ class DepthStrategy(SearchStrategy):
         # on a chamfer's cone the contact pushes the peg sideways (by F / the lateral stiffness),
         # which on the slope is a height error the rigid model lacks: a tube-tilt fit took it for
         # a 3 deg tilt and the insertion jammed. A chamfer guides the peg in without it.
-        tilt_fit = self.fit_tube_tilt and m.tube.chamfer_mm == 0
         try:
-            est = locate(prof["alpha_deg"], prof["depth_mm"], m.peg, m.tube, m.cfg.tilt_deg,
-                         self.method, fit_tube_tilt=tilt_fit,
-                         max_offset_mm=max(m.prior_radius_mm(), DEFAULT_PRIOR_RADII * m.peg.radius_mm))
+            est = stop.estimate if stop is not None and stop.estimate is not None else locate(
+                prof["alpha_deg"], prof["depth_mm"], m.peg, m.tube, m.cfg.tilt_deg, self.method,
+                fit_tube_tilt=tilt_fit, max_offset_mm=bound)
         except PegtubeError as exc:  # a profile this peg on this tube cannot make
             raise Abort(f"the recorded profile does not fit the parts: {exc}",
                         FaultKind.BAD_CONTACT) from None

@@ -1,7 +1,7 @@
 """Hole localization from a measured depth profile."""
 
 from pegtube.estimation.estimate import HoleEstimate, angle_diff_deg
-from pegtube.estimation.locate import METHODS, locate
+from pegtube.estimation.locate import METHODS, locate, locate_arc
 from pegtube.estimation.profile_data import (
     CleanProfile,
     ProfileNoise,
@@ -19,5 +19,6 @@ __all__ = [
     "angle_diff_deg",
     "clean_profile",
     "locate",
+    "locate_arc",
     "synthetic_profile",
 ]

@@ -63,7 +63,8 @@ def _soft_l1(r: NDArray[np.float64], s: float) -> float:
 
 
 def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
-               max_distance_mm: float | None = None, tube_tilt: bool = False) -> HoleEstimate:
+               max_distance_mm: float | None = None, tube_tilt: bool = False,
+               directions_deg: NDArray[np.float64] | None = None, polish: int = 2) -> HoleEstimate:
     """Least-squares fit of (cx, cy, bias) to the profile; see the module docstring.
 
     With ``tube_tilt`` the tube's axis tilt (two small angles) is fitted too: a tube whose top
@@ -77,8 +78,8 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
     scale = max(3.0 * math.hypot(p.noise_mm, MODEL_FLOOR_MM), 0.005)
     dmax = max_distance_mm if max_distance_mm is not None else 1.6 * peg.radius_mm
     # candidate directions: each minimum's kinked-fit bottom (or the minimum itself)
-    dirs: list[float] = []
-    for i in candidate_minima(p):
+    dirs: list[float] = [] if directions_deg is None else [float(x) for x in directions_deg]
+    for i in candidate_minima(p) if directions_deg is None else []:
         k = fit_kink(p, float(p.alpha_deg[i]))
         dirs.append(k.alpha0_deg if math.isfinite(k.depth_mm) else float(p.alpha_deg[i]))
     if not dirs:
@@ -92,14 +93,14 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
     resid = p.depth_mm[sub][None, :] - coarse.many(starts)
     bias = np.median(resid, axis=1)
     cost = np.array([_soft_l1(resid[j] - bias[j], scale) for j in range(starts.shape[0])])
-    # polish the best start of the two best distinct directions
+    # polish the best start of the `polish` best distinct directions
     picked: list[int] = []
     for j in np.argsort(cost):
         hd = math.degrees(math.atan2(-starts[j, 1], -starts[j, 0]))
         if all(abs(angle_diff_deg(hd, math.degrees(math.atan2(-starts[q, 1], -starts[q, 0])))) > 20.0
                for q in picked):
             picked.append(int(j))
-        if len(picked) == 2:
+        if len(picked) == polish:
             break
 
     def fun(x: NDArray[np.float64]) -> NDArray[np.float64]:

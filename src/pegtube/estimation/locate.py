@@ -90,6 +90,43 @@ def locate(
     return est
 
 
+#: a partial turn's fit starts along every one of these directions (it has no closed circle to
+#: take candidate minima from) and polishes the best start of this many distinct directions
+ARC_DIRECTIONS_DEG = np.arange(0.0, 360.0, 10.0)
+ARC_POLISH = 4
+
+
+def locate_arc(
+    alpha_deg: ArrayLike,
+    depth_mm: ArrayLike,
+    peg: Peg,
+    tube: Tube,
+    tilt_deg: float,
+    *,
+    fit_tube_tilt: bool = False,
+    max_offset_mm: float | None = None,
+) -> HoleEstimate:
+    """The hole position from an arc of the rotation (a partial turn), by the exact model's fit.
+
+    The samples are taken in the order they were recorded, from the first; the arc may be any
+    length the fit can use (from about 90 deg). Only the fit: the minima methods need the whole
+    circle. Whether to stop the rotation on it is the caller's rule (two fits in a row that agree,
+    see :class:`pegtube.control.InsertionConfig`'s ``rotation_stop``).
+    """
+    check_fit(peg, tube)
+    tilt = check_tilt(tilt_deg)
+    if tilt < MIN_TILT_DEG:
+        raise PegtubeError(f"tilt_deg={tilt_deg!r}: the depth method needs the peg tilted by at least "
+                           f"{MIN_TILT_DEG:g} deg (the paper uses 7.5 deg); was it given in radians?")
+    clean = clean_profile(alpha_deg, depth_mm, closed=False)
+    if isinstance(clean, str):
+        return HoleEstimate.failure("arc:fit", clean)
+    _check_scale(clean, peg, tube, tilt, max_offset_mm)
+    est = locate_fit(clean, peg, tube, tilt, max_distance_mm=max_offset_mm, tube_tilt=fit_tube_tilt,
+                     directions_deg=ARC_DIRECTIONS_DEG, polish=ARC_POLISH)
+    return _tag(est, "arc:fit")
+
+
 @functools.lru_cache(maxsize=64)
 def expected_span_mm(r: float, r1: float, r2: float | None, h: float, tilt_deg: float,
                      max_offset_mm: float) -> float:

@@ -35,17 +35,22 @@ class CleanProfile:
     max_gap_deg: float
 
 
-def _circular_running_median(d: NDArray[np.float64], half: int) -> NDArray[np.float64]:
+def _running_median(d: NDArray[np.float64], half: int, closed: bool = True) -> NDArray[np.float64]:
     n = d.size
-    idx = (np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]) % n
+    idx = np.arange(n)[:, None] + np.arange(-half, half + 1)[None, :]
+    idx = idx % n if closed else np.clip(idx, 0, n - 1)
     return np.median(d[idx], axis=1)
 
 
-def clean_profile(alpha_deg: ArrayLike, depth_mm: ArrayLike) -> CleanProfile | str:
+def clean_profile(alpha_deg: ArrayLike, depth_mm: ArrayLike, closed: bool = True) -> CleanProfile | str:
     """Sort, wrap, drop non-finite samples and reject spikes.
 
     Returns a :class:`CleanProfile`, or a string saying why the profile cannot be used (too few
     samples, a coverage gap). Raises :class:`PegtubeError` only for malformed arrays.
+
+    ``closed=False`` takes an arc of a rotation (a partial turn), in the order it was recorded
+    from its first sample: one gap (the part not turned) is allowed, no other of more than
+    ``MAX_GAP_DEG``, and the neighbours of its ends are not joined across the gap.
     """
     a = np.asarray(alpha_deg, dtype=float).ravel()
     d = np.asarray(depth_mm, dtype=float).ravel()
@@ -56,16 +61,22 @@ def clean_profile(alpha_deg: ArrayLike, depth_mm: ArrayLike) -> CleanProfile | s
     a, d = np.mod(a[ok], 360.0), d[ok]
     if a.size < MIN_SAMPLES:
         return f"too few samples: {a.size} usable, at least {MIN_SAMPLES} needed"
-    order = np.argsort(a, kind="stable")
-    a, d = a[order], d[order]
-    gaps = np.diff(np.concatenate([a, [a[0] + 360.0]]))
-    max_gap = float(gaps.max())
+    if closed:
+        order = np.argsort(a, kind="stable")
+        a, d = a[order], d[order]
+        gaps = np.diff(np.concatenate([a, [a[0] + 360.0]]))
+    else:  # in recording order, unwrapped from the first sample: the arc is [0, span)
+        rel = np.mod(a - a[0], 360.0)
+        order = np.argsort(rel, kind="stable")
+        a, d = a[order], d[order]
+        gaps = np.diff(rel[order])
+    max_gap = float(gaps.max()) if gaps.size else 360.0
     if max_gap > MAX_GAP_DEG:
         k = int(np.argmax(gaps))
-        return (f"rotation does not cover the circle: a gap of {max_gap:.1f} deg after "
-                f"alpha={a[k]:.1f} deg (at most {MAX_GAP_DEG:g} deg allowed)")
+        return (f"rotation does not cover the {'circle' if closed else 'arc'}: a gap of {max_gap:.1f} "
+                f"deg after alpha={a[k]:.1f} deg (at most {MAX_GAP_DEG:g} deg allowed)")
     # spikes: far from a running median of 7 neighbours, in units of a robust noise estimate
-    resid = d - _circular_running_median(d, 3)
+    resid = d - _running_median(d, 3, closed)
     noise = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
     spike = np.abs(resid) > max(7.0 * noise, 0.05)
     a, d = a[~spike], d[~spike]
@@ -73,7 +84,7 @@ def clean_profile(alpha_deg: ArrayLike, depth_mm: ArrayLike) -> CleanProfile | s
         return f"too few samples after spike rejection: {a.size}"
     # second differences of the cleaned profile give the noise level free of the shape
     if a.size > 8:
-        sd = np.diff(np.concatenate([d[-1:], d, d[:1]]), 2)
+        sd = np.diff(np.concatenate([d[-1:], d, d[:1]]) if closed else d, 2)
         noise = max(1.4826 * float(np.median(np.abs(sd))) / np.sqrt(6.0), 1e-4)
     return CleanProfile(a, d, int(spike.sum()), dropped, float(noise), max_gap)
 

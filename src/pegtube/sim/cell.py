@@ -107,6 +107,9 @@ class SimCell:
         PegtubeError: on a start position that is not finite or beyond the simulated reach.
     """
 
+    #: the cell's clock waits for the controller: work between cycles costs no robot time
+    simulated_time = True
+
     def __init__(self, peg: Peg, tube: Tube, start_mm: tuple[float, float, float],
                  config: CellConfig | None = None, seed: int = 0) -> None:
         self.peg, self.tube = peg, tube

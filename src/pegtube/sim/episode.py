@@ -186,6 +186,9 @@ class Paced:
     simulated physics by several cycles.
     """
 
+    #: paced to the wall clock, the cell behaves as a real robot: nothing may stall its loop
+    simulated_time = False
+
     def __init__(self, robot: Any) -> None:
         self.robot = robot
         self._next = time.perf_counter()

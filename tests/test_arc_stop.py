@@ -1,0 +1,100 @@
+"""A partial rotation: localization from an arc, and the rule that stops the turn once fits agree."""
+
+import math
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+from fakes import FakeRobot
+from pegtube.control import InsertionConfig, InsertionController
+from pegtube.control.arcstop import ArcStop
+from pegtube.estimation import clean_profile, locate_arc
+
+PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
+
+
+def arc_profile(offset, start_deg, arc_deg, seed, noise_mm=0.004, n_turn=500):
+    a = start_deg + np.linspace(0.0, arc_deg, round(n_turn * arc_deg / 360.0), endpoint=False)
+    z = pt.depth_profile(PEG, TUBE, 7.5, offset, a % 360.0).depth_mm
+    return a % 360.0, z + 0.01 + np.random.default_rng(seed).normal(0.0, noise_mm, a.size)
+
+
+def test_an_arc_is_cleaned_in_recording_order_and_a_gap_inside_it_is_refused():
+    a, z = arc_profile((-3.0, 2.0), 300.0, 180.0, 0)  # crosses 0 deg
+    assert isinstance(clean_profile(a, z), str)  # as a whole turn: half the circle is missing
+    p = clean_profile(a, z, closed=False)
+    assert not isinstance(p, str) and p.alpha_deg[0] == pytest.approx(300.0) and p.max_gap_deg < 1.0
+    keep = (a < 20.0) | (a > 60.0)  # 40 deg missing inside the arc
+    assert "a gap of" in clean_profile(a[keep], z[keep], closed=False)
+
+
+@pytest.mark.parametrize("offset", [(-7.53, -7.2), (4.0, 1.0), (-1.0, -6.0), (0.0, 8.8)])
+def test_half_a_turn_locates_the_hole_to_a_fraction_of_the_clearance(offset):
+    """Half a turn from an arbitrary start, 4 um noise: the fitted offset is within 0.05 mm."""
+    a, z = arc_profile(offset, 77.0, 180.0, 1)
+    est = locate_arc(a, z, PEG, TUBE, 7.5, max_offset_mm=15.0)
+    assert est and est.method == "arc:fit"
+    assert math.dist(est.offset_mm, offset) < 0.05, est.offset_mm
+
+
+def _est(x, y, confidence=1.0, sigma=0.02):
+    return pt.HoleEstimate(True, 0.0, "arc:fit", offset_mm=(x, y), offset_sigma_mm=sigma,
+                           confidence=confidence)
+
+
+def test_the_turn_stops_only_on_two_confident_tight_fits_in_a_row_that_agree():
+    stop = ArcStop(fit=None, sigma_mm=0.1)  # type: ignore[arg-type]
+    assert not stop.offer(_est(1.0, 1.0), 120)  # the first: nothing to agree with
+    assert not stop.offer(_est(1.3, 1.0), 150)  # 0.3 mm apart
+    assert not stop.offer(_est(1.32, 1.0, confidence=0.9), 180)  # agrees, not confident
+    assert not stop.offer(_est(1.32, 1.0, sigma=0.2), 210)  # agrees with nothing kept, too loose
+    assert not stop.offer(_est(1.32, 1.0), 240)
+    assert stop.offer(_est(1.35, 1.02), 270) and stop.estimate.offset_mm == (1.35, 1.02)
+    assert [f["ok"] for f in stop.fits] == [1.0, 1.0, 0.0, 0.0, 1.0, 1.0]
+
+
+@pytest.mark.slow
+def test_a_confident_partial_turn_inserts_with_proof_in_less_robot_time():
+    from pegtube.sim import CellConfig, run_episode
+
+    off = (-4.0, 3.0)
+    full = run_episode(PEG, TUBE, off, tilt_deg=7.5, seed=5, cell=CellConfig(friction=0.3),
+                       insertion=InsertionConfig(rotation_time_s=3.0))
+    part = run_episode(PEG, TUBE, off, tilt_deg=7.5, seed=5, cell=CellConfig(friction=0.3),
+                       insertion=InsertionConfig(rotation_time_s=3.0, rotation_stop="confident"))
+    assert full.success and part.success and part.evidence["proven"] and part.extra["truly_inserted"]
+    assert 120.0 <= part.extra["rotation_arc_deg"] < 360.0
+    assert part.estimate["method"] == "arc:fit"
+    assert math.dist(part.estimate["offset_mm"], off) < 0.15
+    rot = lambda r: r.phase_times_s()["rotate"]  # noqa: E731
+    assert rot(part) < 0.75 * rot(full) and part.robot_time_s < full.robot_time_s
+
+
+class WallClockFake(FakeRobot):
+    """The fake robot kept to the wall clock, as a real controller is: nothing may stall its loop."""
+
+    simulated_time = False
+
+    def cycle(self):
+        import time
+
+        super().cycle()
+        self._next = max(getattr(self, "_next", time.perf_counter()) + self.period_s,
+                         time.perf_counter() - self.period_s)
+        time.sleep(max(0.0, self._next - time.perf_counter()))
+
+
+@pytest.mark.slow
+def test_on_a_real_time_robot_the_arc_is_fitted_in_another_process_while_the_turn_goes_on():
+    """The fits run in a worker process (the loop is never blocked by them): their answers arrive
+    while the peg keeps turning, and the episode inserts with proof."""
+    import pegtube.control.arcstop as arcstop
+
+    robot = WallClockFake(PEG, TUBE, (-7.53, -7.2, 3.0))
+    cfg = InsertionConfig(rotation_time_s=6.0, surface_z_mm=0.0, rotation_stop="confident")
+    res = InsertionController(robot, PEG, TUBE, cfg).run()
+    worker = arcstop._worker()
+    assert res.success and res.evidence["proven"], res.outcome
+    assert worker._proc.poll() is None and worker.answered >= res.extra["arc_fits"] >= 1
+    assert res.extra["rotation_arc_deg"] < 360.0 and res.estimate["method"] == "arc:fit"
