@@ -4,16 +4,23 @@ Lever 0 is the controller's default (the paper's 6 s rotation). Each further set
 previous ones and adds one:
 
 1. the rotation in 3 s (measured alone in cycle_time.py);
-2. the straightening in 0.3 s instead of 0.6 s;
-3. the guarded descent at 3.4 mm/s, just under the force budget's contact speed of 3.46 mm/s;
-4. the proof's wall probes at 3 mm/s instead of 1.5 mm/s (2 N + 3 mm/s x 200 N/mm x 46 ms
+2. the partial rotation: it stops once two fits of the arc agree (``rotation_stop``);
+3. the guarded descent at 3.4 mm/s in free space (``fast_descent``; without it the force loop
+   descends at F_desired / B = 1.67 mm/s whatever ``descent_speed_mm_s`` says), just under the
+   force budget's contact speed of 3.46 mm/s;
+4. the straightening in 0.3 s instead of 0.6 s;
+5. the proof's wall probes at 3 mm/s instead of 1.5 mm/s (2 N + 3 mm/s x 200 N/mm x 46 ms
    = 30 N worst case, inside the 50 N budget);
-5. the F/T tares 0.1 s long instead of 0.2 s.
+6. the F/T tares 0.1 s long instead of 0.2 s;
+7. the force loop's settling 0.15 s before the rotation and after the straightening (0.3, 0.25);
+8. the tilt above the surface at 90 deg/s instead of 20 deg/s (free air, 2 mm up);
+9. the rotation in 2 s, the fastest the turn-rate limit allows: its price is force.
 
 Every other part is the default, including the proof of insertion and every check of the safety
 layer. The paper's Fig. 5 tube, tilt 7.5 deg, the paper's imperfections, friction 0.3, starts
 uniform in distance from 0 to r. Prints the table and the CPU; writes
 ``docs/cycle_time/cycle_levers.csv`` (rows saved as they finish) and ``cycle_levers.png``.
+``--final N`` runs only lever 8 (the fastest within the force limit's comfort) on N starts.
 
 Run: .venv/bin/python benchmarks/cycle_levers.py [--trials 40] [--workers 2] [--summarize]
 """
@@ -24,18 +31,23 @@ import sys
 
 import _sweep
 
-LEVERS: list[dict[str, float]] = [
+LEVERS: list[dict[str, object]] = [
     {},
     {"rotation_time_s": 3.0},
+    {"rotation_stop": "confident"},
+    {"fast_descent": True, "descent_speed_mm_s": 3.4},
     {"straighten_time_s": 0.3},
-    {"descent_speed_mm_s": 3.4},
     {"wall_speed_mm_s": 3.0},
     {"tare_time_s": 0.1},
+    {"settle_time_s": 0.15},
+    {"approach_turn_deg_s": 90.0},
+    {"rotation_time_s": 2.0},
 ]
 
 
 def settings() -> list[_sweep.Setting]:
-    out, acc = [], {}
+    out: list[_sweep.Setting] = []
+    acc: dict[str, object] = {}
     for k, lever in enumerate(LEVERS):
         acc = {**acc, **lever}
         out.append(_sweep.Setting(float(k), dict(acc)))
@@ -44,5 +56,14 @@ def settings() -> list[_sweep.Setting]:
 
 TITLE = "cycle-time levers applied one after another ({trials} starts, 0 to r, the paper's tube)"
 
+FINAL = 8  # the fastest setting that keeps the 3 s turn rate
+
 if __name__ == "__main__":
+    if "--final" in sys.argv:  # lever FINAL alone, on more starts: its success rate to +- 1 %
+        i = sys.argv.index("--final")
+        n = int(sys.argv[i + 1])
+        del sys.argv[i:i + 2]
+        sys.argv += ["--trials", str(n)] if "--trials" not in sys.argv else []
+        sys.exit(_sweep.main(__doc__ or "", "cycle_fast", [settings()[FINAL]], n, 9.42, "levers", "",
+                             "the levers 1-8 together ({trials} starts, 0 to r, the paper's tube)"))
     sys.exit(_sweep.main(__doc__ or "", "cycle_levers", settings(), 40, 9.42, "levers", "", TITLE))

@@ -148,6 +148,13 @@ class InsertionConfig:
         approach_height_mm: height above the surface from which the descent starts.
         descent_speed_mm_s: top speed of the force-controlled descent (the paper warns of impact
             thrust: see the force budget).
+        fast_descent: in free space the descent moves at ``descent_speed_mm_s`` until the touch
+            force, then the force loop takes over. False (the default, and every campaign in
+            ``docs/``): the force loop alone, whose free-space speed is F_desired / B, 1.67 mm/s
+            with the defaults, below ``descent_speed_mm_s``.
+        settle_time_s: the force loop holds F_desired this long on first contact before the
+            rotation (the depth means nothing before it settles).
+        approach_turn_deg_s: turn rate of the free move that tilts the peg above the surface.
         rotation_time_s: duration of the 360 deg rotation.
         rotation_stop: ``"full"`` (the paper: one whole turn) or ``"confident"``: from
             ``ARC_FIRST_CHECK_DEG`` of the turn on, every ``ARC_CHECK_STEP_DEG`` the exact model
@@ -204,6 +211,9 @@ class InsertionConfig:
     start_sigma_mm: float | None = None
     approach_height_mm: float = 2.0
     descent_speed_mm_s: float = 2.5
+    fast_descent: bool = False
+    settle_time_s: float = 0.3
+    approach_turn_deg_s: float = 20.0
     rotation_time_s: float = 6.0
     rotation_stop: str = "full"
     straighten_time_s: float = 0.6
@@ -239,7 +249,8 @@ class InsertionConfig:
                      "advance_speed_mm_s", "move_speed_mm_s", "drop_depth_mm", "insert_depth_mm",
                      "insert_speed_mm_s", "insert_force_n", "jam_time_s", "wall_force_n",
                      "wall_speed_mm_s", "touch_off_travel_mm", "admittance_damping_n_s_per_mm",
-                     "tare_time_s", "edge_catch_force_n", "edge_catch_lift_mm"):
+                     "tare_time_s", "edge_catch_force_n", "edge_catch_lift_mm", "settle_time_s",
+                     "approach_turn_deg_s"):
             _pos(name, getattr(self, name))
         check_number("robot_position_sigma_mm", self.robot_position_sigma_mm, lo=0.0, hi=10.0)
         check_number("drop_force_frac", self.drop_force_frac, lo=0.0, hi=1.0, lo_open=True,
@@ -255,6 +266,7 @@ class InsertionConfig:
         check_choice("method", self.method, LOCATE_METHODS)
         check_choice("rotation_stop", self.rotation_stop, ROTATION_STOPS)
         check_bool("use_offset", self.use_offset)
+        check_bool("fast_descent", self.fast_descent)
         check_bool("align_to_tube", self.align_to_tube)
         if self.touch_force_n >= self.contact_force_n:
             raise PegtubeError(f"touch_force_n={self.touch_force_n:g} must be smaller than "
@@ -274,6 +286,9 @@ class InsertionConfig:
             if getattr(self, name) > self.safety.max_speed_mm_s:
                 raise PegtubeError(f"{name}={getattr(self, name):g} exceeds safety.max_speed_mm_s="
                                    f"{self.safety.max_speed_mm_s:g}")
+        if self.approach_turn_deg_s > self.safety.max_turn_deg_s:
+            raise PegtubeError(f"approach_turn_deg_s={self.approach_turn_deg_s:g} exceeds "
+                               f"safety.max_turn_deg_s={self.safety.max_turn_deg_s:g}")
         if self.rotation_time_s < 360.0 / self.safety.max_turn_deg_s:
             raise PegtubeError(f"rotation_time_s={self.rotation_time_s:g} turns faster than "
                                f"safety.max_turn_deg_s={self.safety.max_turn_deg_s:g} allows "

@@ -96,7 +96,7 @@ class InsertionController:
                 raise Abort("the peg entered the hole without touching: no profile to record",
                             FaultKind.NOT_FOUND)
             m.begin(Phase.SETTLE)
-            m.hold_force(0.3)
+            m.hold_force(self.cfg.settle_time_s)
             m.rotate_record()
             return "profile recorded"
 
@@ -171,7 +171,8 @@ class InsertionController:
         p = m.commanded
         if p.z_mm < z_top:
             m.move_to(p.moved(z_mm=z_top))
-        m.move_to(m.commanded.moved(z_mm=z_top, tilt_deg=tilt_deg, azimuth_deg=0.0))
+        m.move_to(m.commanded.moved(z_mm=z_top, tilt_deg=tilt_deg, azimuth_deg=0.0),
+                  turn_speed_deg_s=cfg.approach_turn_deg_s)
         m.begin(Phase.TARE)
         m.do_tare()
 
@@ -195,7 +196,7 @@ class InsertionController:
             if res.searches > allowed:
                 raise Abort(f"hole not found after {allowed} searches", FaultKind.NOT_FOUND)
             m.begin(Phase.SETTLE)
-            m.hold_force(0.3)
+            m.hold_force(cfg.settle_time_s)
             if self.strategy.find_hole(m):
                 break
             m.log("moved more than the peg radius without finding the hole: searching again")

@@ -611,7 +611,10 @@ class MotionLayer:
                             FaultKind.NO_CONTACT)
             if zm < floor:
                 return False
-            z += adm.dz_mm(r.fz_guarded, self.period_s)
+            if cfg.fast_descent and r.fz_guarded < cfg.touch_force_n:
+                z -= cfg.descent_speed_mm_s * self.period_s  # free space: at the budget's speed
+            else:
+                z += adm.dz_mm(r.fz_guarded, self.period_s)
             self.check_time(t_end)
 
     def hold_force(self, duration_s: float) -> None:
@@ -739,7 +742,7 @@ class MotionLayer:
             fz = rd.fz_guarded
             prev_n = n
         if force_control:
-            self.hold_force(0.25)
+            self.hold_force(min(0.25, cfg.settle_time_s))
 
     def advance(self, direction_deg: float, distance_mm: float | None = None,
                 sigma_mm: float | None = None, confidence: float = 1.0) -> bool:
