@@ -225,6 +225,10 @@ def test_a_non_finite_pose_stops_without_moving():
     ({"max_searches": 1.5}, "max_searches=1.5 is not an integer"),
     ({"surface_z_mm": float("nan")}, "surface_z_mm=nan"),
     ({"use_offset": "yes"}, "use_offset='yes' is not a boolean"),
+    ({"rotation_stop": "early"}, "rotation_stop='early' is unknown"),
+    ({"fast_descent": 1}, "fast_descent=1 is not a boolean"),
+    ({"settle_time_s": -0.1}, "settle_time_s=-0.1 is out of range"),
+    ({"approach_turn_deg_s": 400.0}, "approach_turn_deg_s=400 exceeds safety.max_turn_deg_s=180"),
 ])
 def test_bad_config_is_refused_on_construction(kwargs, needle):
     with pytest.raises(pt.PegtubeError, match=needle):
@@ -290,3 +294,25 @@ def test_the_advance_moves_fast_only_toward_a_confident_estimate(monkeypatch, co
         assert top == pytest.approx(CFG.move_speed_mm_s, rel=0.05) and "slow_advances" not in res.extra
     else:
         assert top <= CFG.advance_speed_mm_s * 1.05 and res.extra["slow_advances"] == 1
+
+
+def test_a_fast_descent_moves_at_the_descent_speed_in_free_space_and_touches_down_in_budget():
+    """The force loop alone descends at F_desired / B (1.67 mm/s); ``fast_descent`` at the
+    descent speed, which the force budget bounds, until the touch force."""
+    def descent(cfg):
+        fake = FakeRobot(PEG, TUBE, FIG5)
+        _, res = run(fake, cfg)
+        t, z, ph = (np.asarray(res.trace[k]) for k in ("time_s", "z_mm", "phase"))
+        sel = np.flatnonzero(ph == PHASE_IDS["descend"])
+        v = -np.diff(z[sel]) / np.diff(t[sel])
+        return res, float(np.max(v)), float(t[sel[-1]] - t[sel[0]])
+
+    slow_res, slow_v, slow_t = descent(CFG)
+    fast_cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, fast_descent=True,
+                               descent_speed_mm_s=3.4)
+    fast_res, fast_v, fast_t = descent(fast_cfg)
+    assert slow_v == pytest.approx(CFG.contact_force_n / CFG.admittance_damping_n_s_per_mm, rel=0.05)
+    assert fast_v == pytest.approx(3.4, rel=0.02) and fast_t < 0.7 * slow_t
+    assert fast_res.success and fast_res.peak_force_n < BUDGET_N
+    lo, hi = fast_res.evidence["surface_contact"]["expected_mm"]
+    assert lo - 0.05 <= fast_res.evidence["surface_contact"]["height_mm"] <= hi + 0.05
