@@ -8,19 +8,20 @@ previous ones and adds one:
 3. the guarded descent at 3.4 mm/s in free space (``fast_descent``; without it the force loop
    descends at F_desired / B = 1.67 mm/s whatever ``descent_speed_mm_s`` says), just under the
    force budget's contact speed of 3.46 mm/s;
-4. the straightening in 0.3 s instead of 0.6 s;
-5. the proof's wall probes at 3 mm/s instead of 1.5 mm/s (2 N + 3 mm/s x 200 N/mm x 46 ms
+4. the proof's wall probes at 3 mm/s instead of 1.5 mm/s (2 N + 3 mm/s x 200 N/mm x 46 ms
    = 30 N worst case, inside the 50 N budget);
-6. the F/T tares 0.1 s long instead of 0.2 s;
-7. the force loop's settling 0.15 s before the rotation and after the straightening (0.3, 0.25);
-8. the tilt above the surface at 90 deg/s instead of 20 deg/s (free air, 2 mm up);
-9. the rotation in 2 s, the fastest the turn-rate limit allows: its price is force.
+5. the F/T tares 0.1 s long instead of 0.2 s;
+6. the force loop's settling 0.15 s before the rotation and after the straightening (0.3, 0.25);
+7. the tilt above the surface at 90 deg/s instead of 20 deg/s (free air, 2 mm up);
+8. the rotation in 2 s, the fastest the turn-rate limit allows: its price is force;
+9. the straightening in 0.3 s instead of 0.6 s (a first run, with it fourth, jammed a start
+   0.55 mm from the axis at 37-42 N true from then on: measured last, on its own).
 
 Every other part is the default, including the proof of insertion and every check of the safety
 layer. The paper's Fig. 5 tube, tilt 7.5 deg, the paper's imperfections, friction 0.3, starts
 uniform in distance from 0 to r. Prints the table and the CPU; writes
 ``docs/cycle_time/cycle_levers.csv`` (rows saved as they finish) and ``cycle_levers.png``.
-``--final N`` runs only lever 8 (the fastest within the force limit's comfort) on N starts.
+``--final N`` runs only lever 7 (all that keeps the 3 s turn rate) on N starts.
 
 Run: .venv/bin/python benchmarks/cycle_levers.py [--trials 40] [--workers 2] [--summarize]
 """
@@ -36,12 +37,12 @@ LEVERS: list[dict[str, object]] = [
     {"rotation_time_s": 3.0},
     {"rotation_stop": "confident"},
     {"fast_descent": True, "descent_speed_mm_s": 3.4},
-    {"straighten_time_s": 0.3},
     {"wall_speed_mm_s": 3.0},
     {"tare_time_s": 0.1},
     {"settle_time_s": 0.15},
     {"approach_turn_deg_s": 90.0},
     {"rotation_time_s": 2.0},
+    {"straighten_time_s": 0.3},
 ]
 
 
@@ -56,7 +57,7 @@ def settings() -> list[_sweep.Setting]:
 
 TITLE = "cycle-time levers applied one after another ({trials} starts, 0 to r, the paper's tube)"
 
-FINAL = 8  # the fastest setting that keeps the 3 s turn rate
+FINAL = 7  # every lever that keeps the 3 s turn rate and the straightening
 
 if __name__ == "__main__":
     if "--final" in sys.argv:  # lever FINAL alone, on more starts: its success rate to +- 1 %
@@ -65,5 +66,5 @@ if __name__ == "__main__":
         del sys.argv[i:i + 2]
         sys.argv += ["--trials", str(n)] if "--trials" not in sys.argv else []
         sys.exit(_sweep.main(__doc__ or "", "cycle_fast", [settings()[FINAL]], n, 9.42, "levers", "",
-                             "the levers 1-8 together ({trials} starts, 0 to r, the paper's tube)"))
+                             "the levers 1-7 together ({trials} starts, 0 to r, the paper's tube)"))
     sys.exit(_sweep.main(__doc__ or "", "cycle_levers", settings(), 40, 9.42, "levers", "", TITLE))

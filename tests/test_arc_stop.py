@@ -38,8 +38,8 @@ def test_half_a_turn_locates_the_hole_to_a_fraction_of_the_clearance(offset):
     assert math.dist(est.offset_mm, offset) < 0.05, est.offset_mm
 
 
-def _est(x, y, confidence=1.0, sigma=0.02):
-    return pt.HoleEstimate(True, 0.0, "arc:fit", offset_mm=(x, y), offset_sigma_mm=sigma,
+def _est(x, y, confidence=1.0, sigma=0.02, direction=0.0):
+    return pt.HoleEstimate(True, direction, "arc:fit", offset_mm=(x, y), offset_sigma_mm=sigma,
                            confidence=confidence)
 
 
@@ -54,11 +54,22 @@ def test_the_turn_stops_only_on_two_confident_tight_fits_in_a_row_that_agree():
     assert [f["ok"] for f in stop.fits] == [1.0, 1.0, 0.0, 0.0, 1.0, 1.0]
 
 
+def test_the_turn_does_not_stop_before_it_has_passed_the_fitted_hole_direction():
+    """Two confident, agreeing fits whose hole lies beyond the arc turned so far (the turn began
+    at 100 deg): an arc without the hole-ward cusp can be explained 0.5-1 mm off, so it goes on."""
+    stop = ArcStop(fit=None, sigma_mm=0.1)  # type: ignore[arg-type]
+    stop.start(100.0)
+    assert not stop.offer(_est(1.0, 1.0, direction=350.0), 150)  # 250 deg on from the start
+    assert not stop.offer(_est(1.0, 1.0, direction=350.0), 240)
+    assert not stop.offer(_est(1.0, 1.0, direction=350.0), 270)  # passed it at 250 deg: the first
+    assert stop.offer(_est(1.0, 1.0, direction=350.0), 300)  # and the second that agrees
+
+
 @pytest.mark.slow
 def test_a_confident_partial_turn_inserts_with_proof_in_less_robot_time():
     from pegtube.sim import CellConfig, run_episode
 
-    off = (-4.0, 3.0)
+    off = (-4.0, -3.0)  # the hole toward 36.9 deg: the turn (from 0 deg) passes it early
     full = run_episode(PEG, TUBE, off, tilt_deg=7.5, seed=5, cell=CellConfig(friction=0.3),
                        insertion=InsertionConfig(rotation_time_s=3.0))
     part = run_episode(PEG, TUBE, off, tilt_deg=7.5, seed=5, cell=CellConfig(friction=0.3),

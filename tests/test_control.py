@@ -307,7 +307,7 @@ def test_a_fast_descent_moves_at_the_descent_speed_in_free_space_and_touches_dow
         v = -np.diff(z[sel]) / np.diff(t[sel])
         return res, float(np.max(v)), float(t[sel[-1]] - t[sel[0]])
 
-    slow_res, slow_v, slow_t = descent(CFG)
+    _, slow_v, slow_t = descent(CFG)
     fast_cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, fast_descent=True,
                                descent_speed_mm_s=3.4)
     fast_res, fast_v, fast_t = descent(fast_cfg)

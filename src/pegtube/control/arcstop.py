@@ -143,9 +143,12 @@ class ArcStop:
     _next_deg: float = ARC_FIRST_CHECK_DEG
     _pending: Future[HoleEstimate] | None = None
     _pending_deg: float = math.nan
+    start_azimuth_deg: float = 0.0
 
-    def start(self) -> None:
-        """Before the rotation: on a real robot, start the worker (its imports take a second)."""
+    def start(self, azimuth_deg: float = 0.0) -> None:
+        """Before the rotation (which turns from ``azimuth_deg`` with growing azimuth): on a real
+        robot, start the worker (its imports take a second)."""
+        self.start_azimuth_deg = azimuth_deg
         if self.asynchronous:
             _worker()
 
@@ -175,10 +178,20 @@ class ArcStop:
         return self.offer(self.fit(a, d), turned_deg)
 
     def offer(self, est: HoleEstimate, turned_deg: float) -> bool:
-        """One fit of the arc: True if it and the one before are confident, tight and agree."""
+        """One fit of the arc: True if it and the one before are confident, tight and agree, and
+        the turn has passed the fitted hole direction.
+
+        The last condition is the one that matters most. An arc that has not yet passed over the
+        hole-ward cusp can be explained, confidently and stably, by a position 0.5-1 mm off: on
+        exact profiles of the paper's tube (80 starts, checks from 120 deg), 2 of 80 stops were
+        that far off at 2.7-2.9 mm from the axis, and three agreeing fits in a row instead of two
+        did not remove them; requiring the cusp inside the arc did (0 of 240), at the price of a
+        median stop at 240 deg instead of 150 deg.
+        """
         sig = est.offset_sigma_mm if est else None
         ok = bool(est) and est.offset_mm is not None and sig is not None and math.isfinite(sig) \
-            and sig <= self.sigma_mm and est.confidence >= ARC_STOP_CONFIDENCE
+            and sig <= self.sigma_mm and est.confidence >= ARC_STOP_CONFIDENCE \
+            and (est.hole_direction_deg - self.start_azimuth_deg) % 360.0 <= turned_deg
         self.fits.append({"turned_deg": turned_deg, "ok": float(ok),
                           "confidence": est.confidence if est else 0.0,
                           "sigma_mm": sig if sig is not None else math.nan})

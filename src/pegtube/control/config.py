@@ -14,9 +14,10 @@ from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 LOCATE_METHODS = ("auto", "argmin", "cusp", "fit", "particle")
 ROTATION_STOPS = ("full", "confident")
 #: ``rotation_stop = "confident"``: the first fit of the arc at this much of the turn, then one
-#: every step; two fits in a row must reach the confidence and agree (see arc_stop_sigma_mm).
-#: Measured on exact profiles with 4 um noise on the paper's tube (80 starts 0-r): checks from
-#: 90 deg stop at a median 120 deg, one stop 0.32 mm off; from 150 deg, a median 180 deg, none off
+#: every step; two fits in a row must reach the confidence, agree (see arc_stop_sigma_mm) and
+#: have the fitted hole direction inside the arc turned (ArcStop.offer). Measured on exact
+#: profiles with 4 um noise on the paper's tube, 240 starts 0-r: stops at a median 240 deg, none
+#: off by more than the clearance (without the direction rule: a median 150 deg, 2 of 80 off)
 ARC_FIRST_CHECK_DEG = 120.0
 ARC_CHECK_STEP_DEG = 30.0
 ARC_STOP_CONFIDENCE = 0.99
@@ -160,7 +161,8 @@ class InsertionConfig:
             ``ARC_FIRST_CHECK_DEG`` of the turn on, every ``ARC_CHECK_STEP_DEG`` the exact model
             is fitted to the arc recorded so far (:func:`pegtube.estimation.locate_arc`), and the
             rotation stops once two fits in a row are confident (``ARC_STOP_CONFIDENCE``), tight
-            (sigma below ``arc_stop_sigma_mm``) and agree within that; else it turns on, and
+            (sigma below ``arc_stop_sigma_mm``), agree within that, and the turn has passed the
+            fitted hole direction (it starts at azimuth 0); else it turns on, and
             the whole turn is localized as usual. On a real robot the fit runs in a separate
             process while the rotation goes on; in the simulator, at the checkpoint.
         straighten_time_s: duration of the tilt back to the tube's axis.

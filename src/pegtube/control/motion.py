@@ -652,7 +652,7 @@ class MotionLayer:
         lost, lost_max = 0, max(3, round(0.3 / self.period_s))
         self.entered_hole = False
         if stop is not None:
-            stop.start()
+            stop.start(a0)
         turned = 0.0
         for k in range(n):
             z += adm.dz_mm(fz, self.period_s)
