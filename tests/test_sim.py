@@ -128,8 +128,22 @@ def test_cli_simulate_ideal_profile_compares_directly_with_depth_profile():
     assert np.sqrt(np.mean((d - exact) ** 2)) < 0.005
 
 
+def test_cli_simulate_takes_procedure_settings():
+    """--set KEY=VALUE reaches the controller: a partial turn of a 3 s rotation."""
+    proc = _cli("simulate", *PARTS, "--offset", "-4", "-3", "--json", "--set", "rotation_stop=confident",
+                "--set", "rotation_time_s=3")
+    assert proc.returncode == 0, proc.stderr
+    rec = json.loads(proc.stdout)
+    assert rec["success"] and rec["extra"]["rotation_arc_deg"] < 360.0
+    assert rec["phase_times_s"]["rotate"] < 3.0
+
+
 @pytest.mark.parametrize("args,needle", [(["--tilt", "0"], "needs a tilt"),
-                                         (["--tilt", "7.5", "--seed", "x"], "'x' is not an integer")])
+                                         (["--tilt", "7.5", "--seed", "x"], "'x' is not an integer"),
+                                         (["--tilt", "7.5", "--set", "rotation_stop=early"],
+                                          "rotation_stop='early' is unknown; allowed: full, confident"),
+                                         (["--tilt", "7.5", "--set", "rotationstop"], "expected KEY=VALUE"),
+                                         (["--tilt", "7.5", "--set", "speed=3"], "unknown keys ['speed']")])
 def test_cli_simulate_bad_input(args, needle):
     parts = PARTS[:-2]
     proc = _cli("simulate", *parts, *args, "--offset", "1", "1")

@@ -32,11 +32,36 @@ def register(sub: Any) -> None:
     sp.add_argument("--friction", type=finite, default=0.3, help="peg-tube friction coefficient, >= 0")
     sp.add_argument("--fault", default="none", metavar="CLASS",
                     help="inject a fault class (see pegtube.sim.FAULT_CLASSES and docs/safety.md)")
+    sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
+                    help="a setting of the procedure (InsertionConfig, as in a cell file's [search] "
+                         "table), e.g. --set rotation_stop=confident --set rotation_time_s=3; repeatable")
     sp.add_argument("--json", action="store_true", help="print the result record as JSON")
     sp.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
     sp.add_argument("--video", metavar="FILE.mp4", help="render the episode offscreen")
     sp.add_argument("--save", metavar="FILE.json", help="save the full result record")
     sp.set_defaults(func=cmd_simulate)
+
+
+def procedure_settings(items: list[str]) -> Any:
+    """InsertionConfig from ``KEY=VALUE`` items (values in TOML: 3, 0.5, true, "confident" or a
+    bare word); one-line errors name the item."""
+    import tomllib
+
+    from pegtube.control import InsertionConfig
+
+    data: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise PegtubeError(f"--set {item!r}: expected KEY=VALUE, e.g. rotation_stop=confident")
+        try:
+            data[key] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            data[key] = value.strip()  # a bare word: a string
+    if "tilt_deg" in data:
+        raise PegtubeError("--set tilt_deg: give the tilt with --tilt")
+    return InsertionConfig.from_mapping(data, "--set") if data else None
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -52,6 +77,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     plot = output_path(args.plot, (".png", ".pdf", ".svg"), "--plot")
     video = output_path(args.video, (".mp4",), "--video")
     save = output_path(args.save, (".json",), "--save")
+    insertion = procedure_settings(args.settings)
     require_mujoco()
     from pegtube.sim import CellConfig, fault_class
     from pegtube.sim.episode import run_episode
@@ -61,7 +87,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         cell = cell.ideal()
     progress = progress_printer("simulating")
     res = run_episode(peg, tube, tuple(args.offset), tilt_deg=args.tilt, seed=args.seed, cell=cell,
-                      video=video, progress=progress)
+                      insertion=insertion, video=video, progress=progress)
     if sys.stderr.isatty():
         sys.stderr.write("\r" + " " * 40 + "\r")
     if save:

@@ -67,6 +67,9 @@ class SearchStrategy(ABC):
 #: it the profile cannot tell it from the model's error (a compliant peg pushed sideways by the
 #: edge); NIST's 4 mm peg took such an error for a 0.75 deg tilt and jammed 9 mm deep
 TILT_SIGNAL_MIN_MM = 0.05
+#: with ``rotation_stop = "confident"`` the turn stops, on average, after this fraction of the
+#: circle (mean of 240 exact-profile starts from 0 to r on the paper's tube: 250 deg)
+EXPECTED_ARC_FRACTION = 0.7
 
 
 def _entered(m: MotionLayer) -> bool:
@@ -353,7 +356,8 @@ class AdaptiveStrategy(SearchStrategy):
         """(spiral, depth) expected search times [s] for this prior and these parts."""
         pitch, speed = self.spiral.pitch_speed(m)
         t_spiral = math.pi * m.cfg.mean_square_start_mm2(m.peg.radius_mm) / (pitch * speed)
-        t_depth = m.cfg.rotation_time_s + m.cfg.straighten_time_s + self.depth_overhead_s
+        turn = EXPECTED_ARC_FRACTION if m.cfg.rotation_stop == "confident" else 1.0
+        t_depth = turn * m.cfg.rotation_time_s + m.cfg.straighten_time_s + self.depth_overhead_s
         return t_spiral, t_depth
 
     def reach_mm(self, m: MotionLayer) -> float:
