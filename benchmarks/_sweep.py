@@ -115,15 +115,22 @@ def plot(summary: list[dict[str, float]], label: str, title: str, path: Path) ->
     ax.set_ylim(0, 105)
     ax2 = ax.twinx()
     ax2.plot(xs, [s["max_force_n"] for s in summary], "s--", color="tab:red")
-    for s in summary:
-        ax2.annotate(f"{label} {s['value']:g}", (s["median_s"], s["max_force_n"]), textcoords="offset points",
-                     xytext=(0, -16), ha="center", fontsize=8)
+    for i, s in enumerate(summary):  # alternate above and below: neighbouring points are close
+        text = f"{s['value']:g}" if label == "levers" else f"{label} {s['value']:g}"
+        ax2.annotate(text, (s["median_s"], s["max_force_n"]), textcoords="offset points",
+                     xytext=(0, -16 if i % 2 else 9), ha="center", fontsize=8)
+    if label == "levers":
+        ax.axvline(5.0, color="0.4", lw=0.8, ls="--")
+        ax.text(5.05, 4.0, "target 5 s", color="0.4", fontsize=8)
+        ax.text(0.99, 0.02, "points: the levers applied so far (see the table)", transform=ax.transAxes,
+                ha="right", fontsize=8, color="0.3")
     ax2.axhline(40.0, color="tab:red", lw=0.8, ls=":")
     ax2.text(max(xs), 41.0, "force limit 40 N", color="tab:red", fontsize=8, ha="right")
     ax2.set_ylabel("largest true force at the sensor [N]", color="tab:red")
     ax2.set_ylim(0, 60)
     span = max(xs) - min(xs)
-    ax.set_xlim(min(xs) - 0.08 * span - 0.5, max(xs) + 0.08 * span + 0.5)
+    lo = min(min(xs), 5.0) if label == "levers" else min(xs)
+    ax.set_xlim(lo - 0.08 * span - 0.5, max(xs) + 0.08 * span + 0.5)
     ax.set_title(title, fontsize=10)
     fig.savefig(path, dpi=120)
 
