@@ -114,8 +114,12 @@ class _Worker:
 
 
 @functools.lru_cache(maxsize=1)
-def _worker() -> _Worker:
-    return _Worker()
+def _worker() -> _Worker | None:
+    """The worker, started on first use; None if it cannot be started (then every turn is whole)."""
+    try:
+        return _Worker()
+    except OSError:
+        return None
 
 
 def prestart_worker() -> None:
@@ -149,8 +153,8 @@ class ArcStop:
         """Before the rotation (which turns from ``azimuth_deg`` with growing azimuth): on a real
         robot, start the worker (its imports take a second)."""
         self.start_azimuth_deg = azimuth_deg
-        if self.asynchronous:
-            _worker()
+        if self.asynchronous and _worker() is None:  # no worker process: no early stop, the whole turn
+            self.asynchronous, self._next_deg = False, math.inf
 
     def poll(self, turned_deg: float, alpha_deg: list[float], depth_mm: list[float]) -> bool:
         """Called every cycle of the rotation; True: stop turning, ``estimate`` holds the result."""
@@ -171,7 +175,7 @@ class ArcStop:
         a, d = np.asarray(alpha_deg, float), np.asarray(depth_mm, float)
         if self.asynchronous:
             w = _worker()
-            if not w.ready.is_set():  # still importing: this checkpoint is skipped, not queued
+            if w is None or not w.ready.is_set():  # still importing: this checkpoint is skipped
                 return False
             self._pending, self._pending_deg = w.submit(self.fit, a, d), turned_deg
             return False
