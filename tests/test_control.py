@@ -241,6 +241,47 @@ def test_speeds_beyond_the_force_budget_are_refused_with_the_budget_named():
         InsertionController(FakeRobot(PEG, TUBE, FIG5), PEG, TUBE, cfg)
 
 
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"admittance_damping_n_s_per_mm": 1.0},
+     r"admittance_damping_n_s_per_mm=1 makes the force loop unstable at 200 N/mm and a 12\.0 ms cycle "
+     r"\(loop gain k dt / B = 2\.40, must be < 2\): allowed > 1\.2"),
+    ({"insert_speed_mm_s": 20.0},
+     r"insert_speed_mm_s=20 with insert_force_n=16 makes the insertion's force loop unstable .* "
+     r"allowed insert_speed_mm_s < 13\.3"),
+])
+def test_an_unstable_force_loop_is_refused_with_the_bound_named(kwargs, needle):
+    """k dt / B < 2 or the contact force error grows every cycle (the simulated peg bounced at
+    B = 0.5): the bound depends on the robot's cycle, so it is checked when the controller is built."""
+    cfg = InsertionConfig(surface_z_mm=0.0, **kwargs)
+    with pytest.raises(pt.PegtubeError, match=needle):
+        InsertionController(FakeRobot(PEG, TUBE, FIG5), PEG, TUBE, cfg)
+
+
+@pytest.mark.slow
+def test_the_force_loop_bound_is_real_in_the_simulated_cell():
+    """Inside the bound (B = 1.5 > 1.2 N s/mm) the rim is held at a steady 5 N; beyond it (B = 0.8,
+    checked with the guard bypassed) the loop rings and the true force more than doubles
+    (measured: 17.4 N against 43.0 N; 39 N already at B = 1.2)."""
+    from pegtube.control.motion import PHASE_IDS
+    from pegtube.control.safety import ForceBudget
+    from pegtube.sim import run_episode
+
+    def episode(b):
+        res = run_episode(PEG, TUBE, FIG5[:2], tilt_deg=7.5, seed=1,
+                          insertion=InsertionConfig(admittance_damping_n_s_per_mm=b, rotation_time_s=3.0))
+        fz, ph = np.asarray(res.trace["fz_filtered_n"]), np.asarray(res.trace["phase"])
+        return res.extra["peak_true_force_n"], float(fz[ph == PHASE_IDS["rotate"]].std())
+
+    ok_peak, ok_std = episode(1.5)
+    real = ForceBudget.check_loops
+    try:
+        ForceBudget.check_loops = lambda self, cfg: None  # type: ignore[method-assign]
+        bad_peak, bad_std = episode(0.8)
+    finally:
+        ForceBudget.check_loops = real  # type: ignore[method-assign]
+    assert ok_peak < 25.0 and bad_peak > 2.0 * ok_peak and bad_std > 2.0 * ok_std
+
+
 def test_config_from_a_mapping_names_the_table_and_key():
     cfg = InsertionConfig.from_mapping({"tilt_deg": 5.0, "safety": {"force_limit_n": 30.0}})
     assert cfg.tilt_deg == 5.0 and cfg.safety.force_limit_n == 30.0

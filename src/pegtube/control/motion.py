@@ -207,6 +207,7 @@ class MotionLayer:
         self.drop_cycles = max(3, math.ceil(DROP_CONFIRM_S / self.period_s - 1e-9))
         self.budget = ForceBudget.of(config, self.period_s)
         self.budget.check(config)
+        self.budget.check_loops(config)
         self._log_cb = log
         self.surface_z_mm: float | None = config.surface_z_mm
         self.known_hole_xy_mm: tuple[float, float] | None = None

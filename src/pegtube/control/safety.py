@@ -297,6 +297,30 @@ class ForceBudget:
                     f"may approach at most {v:.2f} mm/s to stay within {self.allowed_n:.0f} N "
                     f"(force_limit_n {self.force_limit_n:g} + {100 * self.margin:.0f} %)")
 
+    def check_loops(self, cfg: InsertionConfig) -> None:
+        """Raise PegtubeError if a force loop of ``cfg`` is unstable on this stiffness and cycle.
+
+        The admittance corrects the height by (F - F_desired) / B per second; against a contact of
+        stiffness k, one cycle of dt turns a force error e into a correction of e k dt / B. Above
+        a loop gain k dt / B of 2 the error grows every cycle (the peg bounces, then the force
+        limit stops it): B must exceed k dt / 2. The insertion's loop has B = insert_force_n /
+        insert_speed_mm_s, so its speed is bounded by it too.
+        """
+        k, dt = self.stiffness_n_per_mm, self.period_s
+        b_min = 0.5 * k * dt
+        where = f"at {k:g} N/mm and a {1e3 * dt:.1f} ms cycle"
+        b = cfg.admittance_damping_n_s_per_mm
+        if b <= b_min:
+            raise PegtubeError(f"admittance_damping_n_s_per_mm={b:g} makes the force loop unstable {where} "
+                               f"(loop gain k dt / B = {k * dt / b:.2f}, must be < 2): allowed > {b_min:.3g}")
+        b_ins = cfg.insert_force_n / cfg.insert_speed_mm_s
+        if b_ins <= b_min:
+            raise PegtubeError(
+                f"insert_speed_mm_s={cfg.insert_speed_mm_s:g} with insert_force_n={cfg.insert_force_n:g} "
+                f"makes the insertion's force loop unstable {where} (its damping insert_force_n / "
+                f"insert_speed_mm_s = {b_ins:.3g} N s/mm, must be > {b_min:.3g}): allowed insert_speed_mm_s "
+                f"< {cfg.insert_force_n / b_min:.3g}")
+
     def describe(self) -> str:
         return (f"force budget: limit {self.force_limit_n:g} N + {100 * self.margin:.0f} % = "
                 f"{self.allowed_n:.0f} N; stiffness {self.stiffness_n_per_mm:g} N/mm; reaction "
