@@ -113,3 +113,22 @@ def test_tool_weight_centre_of_mass_and_gauge_offsets_are_identified_in_free_air
     # the centre of mass sits half the peg length (60 mm) below the sensor site
     assert g.com_mm == pytest.approx([0.0, 0.0, -30.0], abs=1.0)
     assert cell.peak_true_force_n < 5.0  # it touched nothing
+
+
+FAST = InsertionConfig(fast_descent=True, descent_speed_mm_s=3.4)
+
+
+@pytest.mark.parametrize("freeze_at_s", [1.30, 1.38, 1.42, 1.46, 2.0])
+def test_a_sensor_freezing_around_a_fast_descents_contact_is_caught_within_the_budget(freeze_at_s):
+    """The free-air descent at 3.4 mm/s (the budget's contact speed is 3.46): its contact comes at
+    about 1.44 s; a sensor that freezes just before, at or after it still stops the peg with the
+    true force in budget (the episode helper asserts it)."""
+    res = episode(Faults(ft_freeze_at_s=freeze_at_s, ft_freeze_for_s=0.5), insertion=FAST)
+    assert not res.success and res.fault == FaultKind.SENSOR and "frozen" in res.outcome
+
+
+@pytest.mark.parametrize("name,kind", [("ft-zero", FaultKind.SENSOR), ("ft-nan", FaultKind.SENSOR),
+                                       ("stall", FaultKind.TRACKING)])
+def test_a_dead_sensor_or_robot_stops_a_fast_descent_within_the_budget(name, kind):
+    res = episode(fault_class(name), insertion=FAST)
+    assert not res.success and res.fault == kind, res.outcome
