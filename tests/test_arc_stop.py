@@ -129,3 +129,16 @@ def test_without_a_worker_process_a_real_time_robot_turns_the_whole_circle(monke
     finally:
         arcstop._worker.cache_clear()
     assert res.success and res.extra["rotation_arc_deg"] == 360.0 and res.extra["arc_fits"] == 0
+
+
+def test_an_arc_the_fit_refuses_does_not_break_the_turn():
+    """A fit that raises (a profile this peg on this tube cannot make, a numerical error) is no
+    stop: the turn goes on, and the whole turn is judged as usual."""
+    def refuse(a, d):
+        raise pt.PegtubeError("depth_mm spans 40 mm")
+
+    stop = ArcStop(fit=refuse, sigma_mm=0.1)  # type: ignore[arg-type]
+    stop.start(0.0)
+    assert not stop.poll(130.0, [0.0] * 50, [0.0] * 50)
+    assert not stop.poll(170.0, [0.0] * 60, [0.0] * 60)
+    assert len(stop.fits) == 2 and not any(f["ok"] for f in stop.fits) and stop.estimate is None

@@ -179,7 +179,11 @@ class ArcStop:
                 return False
             self._pending, self._pending_deg = w.submit(self.fit, a, d), turned_deg
             return False
-        return self.offer(self.fit(a, d), turned_deg)
+        try:
+            est = self.fit(a, d)
+        except Exception as exc:  # an arc the fit refuses never breaks the turn; the whole turn
+            est = HoleEstimate.failure("arc:fit", f"{type(exc).__name__}: {exc}")  # is judged later
+        return self.offer(est, turned_deg)
 
     def offer(self, est: HoleEstimate, turned_deg: float) -> bool:
         """One fit of the arc: True if it and the one before are confident, tight and agree, and
