@@ -111,6 +111,9 @@ class _Worker:
             self._proc.wait(timeout=2.0)
         except subprocess.TimeoutExpired:
             self._proc.kill()
+            self._proc.wait(timeout=2.0)
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
 
 
 @functools.lru_cache(maxsize=1)
