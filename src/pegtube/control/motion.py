@@ -84,6 +84,13 @@ FROZEN_ARM_NOISE_N = 1e-4
 #: over the hole (a wrong estimate's path crossing it), the peg drops in and meets the far wall at
 #: the fast speed (NIST 4 mm plate: 38.4 N true at 10 mm/s, a confident fit 8.1 mm away)
 FAST_MIN_CONFIDENCE = 0.9
+
+
+def _known_sigma_mm(sigma_mm: float | None) -> float:
+    """An estimate's position sigma, 0 when it gives none (or a non-finite one)."""
+    return sigma_mm if sigma_mm is not None and math.isfinite(sigma_mm) else 0.0
+
+
 TRACE_KEYS = ("time_s", "x_mm", "y_mm", "z_mm", "tilt_deg", "azimuth_deg", "fz_raw_n", "fz_filtered_n",
               "phase")
 
@@ -463,8 +470,7 @@ class MotionLayer:
 
     def offset_plausible(self, distance_mm: float, sigma_mm: float | None) -> bool:
         """Whether a fitted offset this far from the axis is one the profile can show."""
-        sig = sigma_mm if sigma_mm is not None and math.isfinite(sigma_mm) else 0.0
-        return distance_mm <= self.profile_reach_mm() + 3.0 * sig
+        return distance_mm <= self.profile_reach_mm() + 3.0 * _known_sigma_mm(sigma_mm)
 
     def surface(self) -> float:
         """The surface height in use (given, or found by touch-off)."""
@@ -772,8 +778,8 @@ class MotionLayer:
         reach = self.tube.inner_radius_mm + self.peg.radius_mm if self.tube.is_plate else self.peg.radius_mm
         fast_mm, limit = 0.0, reach
         if distance_mm is not None:
-            sig = sigma_mm if sigma_mm is not None and math.isfinite(sigma_mm) else 0.0
-            plausible = self.offset_plausible(distance_mm, sigma_mm)
+            sig = _known_sigma_mm(sigma_mm)
+            plausible = self.offset_plausible(distance_mm, sig)
             if confidence >= FAST_MIN_CONFIDENCE and plausible:
                 fast_mm = max(0.0, distance_mm - max(3.0 * clearance, clearance + 3.0 * sig) - 0.3)
                 limit = max(reach, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
