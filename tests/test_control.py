@@ -357,3 +357,57 @@ def test_a_fast_descent_moves_at_the_descent_speed_in_free_space_and_touches_dow
     assert fast_res.success and fast_res.peak_force_n < BUDGET_N
     lo, hi = fast_res.evidence["surface_contact"]["expected_mm"]
     assert lo - 0.05 <= fast_res.evidence["surface_contact"]["height_mm"] <= hi + 0.05
+
+
+def _phase_s(res, name):
+    return sum(p.end_s - p.start_s for p in res.phases if p.name == name)
+
+
+def _slid_while_straightening_mm(res):
+    x, y, ph = (np.asarray(res.trace[k]) for k in ("x_mm", "y_mm", "phase"))
+    sel = np.flatnonzero(ph == PHASE_IDS["straighten"])
+    return float(math.hypot(x[sel[-1]] - x[sel[0]], y[sel[-1]] - y[sel[0]]))
+
+
+def test_a_blended_advance_slides_toward_the_fit_while_straightening_and_saves_that_time():
+    """``blend_advance``: the fast move toward a trusted fit starts during the straightening;
+    the same hole is found, the creep and its force-drop check are unchanged."""
+    _, plain = run(FakeRobot(PEG, TUBE, FIG5))
+    blend_cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, blend_advance=True)
+    fake = FakeRobot(PEG, TUBE, FIG5)
+    _, blend = run(fake, blend_cfg)
+    assert plain.success and blend.success, (plain.outcome, blend.outcome)
+    assert _slid_while_straightening_mm(plain) < 1e-9
+    # 0.6 s at 10 mm/s covers the fast part of this 10.4 mm offset's move (it stops ~1.1 mm short)
+    assert _slid_while_straightening_mm(blend) == pytest.approx(
+        min(CFG.move_speed_mm_s * CFG.straighten_time_s, math.hypot(*FIG5[:2]) - 1.14), abs=0.25)
+    saved = (_phase_s(plain, "straighten") + _phase_s(plain, "advance")
+             - _phase_s(blend, "straighten") - _phase_s(blend, "advance"))
+    assert saved > 0.4
+    a, b = (np.asarray(r.evidence["hole_found"]["xy_mm"]) for r in (plain, blend))
+    assert np.hypot(*(a - b)) < 0.05 and blend.evidence["hole_found"]["how"] == "force drop"
+    assert fake.peak_true_force_n < BUDGET_N
+
+
+class _SnagWhileTilted(FakeRobot):
+    """The tilted rim meets an edge as soon as the straightening has begun (a lateral 15 N)."""
+
+    turned = False
+
+    def _true_force(self):
+        f = super()._true_force()
+        self.turned = self.turned or self.pose.azimuth_deg > 300.0
+        if self.turned and 0.5 < self.pose.tilt_deg < 7.3:
+            f[0] += 15.0
+        return f
+
+
+def test_a_blended_slide_stops_where_the_tilted_rim_meets_an_edge():
+    cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, blend_advance=True)
+    fake = _SnagWhileTilted(PEG, TUBE, FIG5)
+    _, res = run(fake, cfg)
+    assert res.success, res.outcome
+    assert res.extra["edge_catches"] == 1
+    assert any("the slide stops there" in line for line in res.log)
+    # it met the edge on the second cycle; the reading comes a cycle later (6 mm unsnagged)
+    assert _slid_while_straightening_mm(res) < 5 * CFG.move_speed_mm_s * fake.period_s
