@@ -166,9 +166,6 @@ class InsertionConfig:
             the whole turn is localized as usual. On a real robot the fit runs in a separate
             process while the rotation goes on; in the simulator, at the checkpoint.
         straighten_time_s: duration of the tilt back to the tube's axis.
-        blend_advance: the advance's fast move toward a trusted fitted hole position starts
-            during the straightening (the peg slides at ``move_speed_mm_s`` while it turns
-            upright); False (the default, and every campaign in ``docs/``): one after the other.
         advance_speed_mm_s: creeping speed along the hole direction (the paper's k).
         move_speed_mm_s: speed of free moves above the surface and of the move to a fitted hole
             position.
@@ -222,7 +219,6 @@ class InsertionConfig:
     rotation_time_s: float = 6.0
     rotation_stop: str = "full"
     straighten_time_s: float = 0.6
-    blend_advance: bool = False
     advance_speed_mm_s: float = 2.0
     move_speed_mm_s: float = 10.0
     drop_force_frac: float = 0.4
@@ -273,7 +269,6 @@ class InsertionConfig:
         check_choice("rotation_stop", self.rotation_stop, ROTATION_STOPS)
         check_bool("use_offset", self.use_offset)
         check_bool("fast_descent", self.fast_descent)
-        check_bool("blend_advance", self.blend_advance)
         check_bool("align_to_tube", self.align_to_tube)
         if self.touch_force_n >= self.contact_force_n:
             raise PegtubeError(f"touch_force_n={self.touch_force_n:g} must be smaller than "

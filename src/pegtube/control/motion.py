@@ -710,16 +710,17 @@ class MotionLayer:
     def _last_fz(self) -> float:
         return self.trace["fz_filtered_n"][-1] if self.trace["fz_filtered_n"] else 0.0
 
-    def straighten(self, force_control: bool, to_deg: tuple[float, float] | None = None,
-                   slide_deg: float = 0.0, slide_mm: float = 0.0) -> float:
+    def straighten(self, force_control: bool, to_deg: tuple[float, float] | None = None) -> None:
         """Turn the peg from its tilt to the tube's axis (default) or ``to_deg`` = (tilt, azimuth).
 
         Under force control the contact force is kept, with the feed-forward of the cap centre's
         drop: resting on its rim, the centre sits r sin(tilt relative to the face) above it.
 
-        ``slide_mm``: under force control, slide along ``slide_deg`` at ``move_speed_mm_s`` while
-        turning, up to so far (the advance's fast move, blended); a lateral force above
-        ``edge_catch_force_n`` ends the slide where it is. Returns the distance slid [mm].
+        Nothing moves sideways meanwhile. The advance's fast move blended into the straightening
+        was measured (docs/cycle_time.md) and left out: the tilted cap's low rim hangs below the
+        face wherever it is over the bore, and sliding it toward a confident but wrong fit met
+        the bore's edge (49 N true at 10 mm/s); at the force budget's contact speed the slide took
+        the cap off the edge it rested on and the feed-forward dropped it onto the face (35-46 N).
         """
         cfg = self.cfg
         if force_control:
@@ -739,9 +740,6 @@ class MotionLayer:
             return math.sin(math.acos(max(-1.0, min(1.0, float(n @ n1)))))
 
         prev_n = n0
-        ux, uy = math.cos(math.radians(slide_deg)), math.sin(math.radians(slide_deg))
-        x, y, slid = p.x_mm, p.y_mm, 0.0
-        slide_mm = slide_mm if force_control else 0.0
         for k in range(steps):
             s = (k + 1) / steps
             if ang > 1e-12:  # slerp of the peg axis
@@ -753,49 +751,14 @@ class MotionLayer:
             if force_control:
                 z += r * (rel_sin(n) - rel_sin(prev_n))
                 z += adm.dz_mm(fz, self.period_s)
-            if slid < slide_mm:
-                ds = min(cfg.move_speed_mm_s * self.period_s, slide_mm - slid)
-                x, y, slid = x + ux * ds, y + uy * ds, slid + ds
-            rd = self.step(p.moved(x_mm=x, y_mm=y, z_mm=z, tilt_deg=tilt, azimuth_deg=az))
+            rd = self.step(p.moved(z_mm=z, tilt_deg=tilt, azimuth_deg=az))
             fz = rd.fz_guarded
             prev_n = n
-            if slid < slide_mm and math.hypot(rd.guarded[0], rd.guarded[1]) > cfg.edge_catch_force_n:
-                # the tilted rim met an edge (the bore's, or the outer rim's from outside): no
-                # further sliding while tilted; the advance goes on from here at its own speeds
-                self.log(f"lateral force {math.hypot(rd.guarded[0], rd.guarded[1]):.1f} N after sliding "
-                         f"{slid:.3f} mm while straightening: the slide stops there")
-                self.res.extra["edge_catches"] = self.res.extra.get("edge_catches", 0) + 1
-                slide_mm = slid
         if force_control:
             self.hold_force(min(0.25, cfg.settle_time_s))
-        return slid
-
-    def fast_move_mm(self, distance_mm: float | None, sigma_mm: float | None, confidence: float) -> float:
-        """How far the advance may move fast toward a fitted hole ``distance_mm`` away [mm].
-
-        Only toward a trusted estimate (``confidence`` at least :data:`FAST_MIN_CONFIDENCE`, and
-        a distance the profile can show), stopping ``max(3 c, c + 3 sigma) + 0.3 mm`` short of
-        it, so that the peg reaches the hole creeping; else 0.
-        """
-        if distance_mm is None:
-            return 0.0
-        sig = _known_sigma_mm(sigma_mm)
-        if confidence < FAST_MIN_CONFIDENCE or not self.offset_plausible(distance_mm, sig):
-            return 0.0
-        clearance = self.tube.inner_radius_mm - self.peg.radius_mm
-        return max(0.0, distance_mm - max(3.0 * clearance, clearance + 3.0 * sig) - 0.3)
-
-    def straighten_and_advance(self, direction_deg: float, distance_mm: float | None = None,
-                               sigma_mm: float | None = None, confidence: float = 1.0) -> bool:
-        """:meth:`straighten` then :meth:`advance`; with ``blend_advance`` the advance's fast
-        move starts during the straightening (what it slid is not moved again)."""
-        slide = (self.fast_move_mm(distance_mm, sigma_mm, confidence) if self.cfg.blend_advance
-                 else 0.0)
-        slid = self.straighten(force_control=True, slide_deg=direction_deg, slide_mm=slide)
-        return self.advance(direction_deg, distance_mm, sigma_mm, confidence, slid_mm=slid)
 
     def advance(self, direction_deg: float, distance_mm: float | None = None,
-                sigma_mm: float | None = None, confidence: float = 1.0, slid_mm: float = 0.0) -> bool:
+                sigma_mm: float | None = None, confidence: float = 1.0) -> bool:
         """Slide the straight peg toward the hole under force control until the force drops.
 
         Returns False after the paper's check (moved more than the peg radius, R1 + r for a plate,
@@ -805,8 +768,6 @@ class MotionLayer:
         :data:`FAST_MIN_CONFIDENCE` and the distance one the profile can show (a peg farther from
         the axis than ``profile_reach_mm`` does not touch the hole's edge in the rotation). Else
         it creeps all the way, at the speed at which meeting a wall stays in the force budget.
-        ``slid_mm``: how far the peg already moved along ``direction_deg`` (a blended
-        straightening); the fast move and the travel limits count it.
         """
         cfg = self.cfg
         self.begin(Phase.ADVANCE)
@@ -826,7 +787,7 @@ class MotionLayer:
             sig = _known_sigma_mm(sigma_mm)
             plausible = self.offset_plausible(distance_mm, sig)
             if confidence >= FAST_MIN_CONFIDENCE and plausible:
-                fast_mm = self.fast_move_mm(distance_mm, sigma_mm, confidence)
+                fast_mm = max(0.0, distance_mm - max(3.0 * clearance, clearance + 3.0 * sig) - 0.3)
                 limit = max(reach, fast_mm + min(self.peg.radius_mm, 2.0 + 4.0 * clearance))
             else:
                 if plausible:
@@ -836,7 +797,6 @@ class MotionLayer:
                             f"beyond what the profile can show ({self.profile_reach_mm():.2f} mm)")
                          + f": creeping at {cfg.advance_speed_mm_s:g} mm/s, no fast move")
                 self.res.extra["slow_advances"] = self.res.extra.get("slow_advances", 0) + 1
-        fast_mm, limit = max(0.0, fast_mm - slid_mm), max(0.0, limit - slid_mm)
         t_end = self.time_budget(fast_mm / cfg.move_speed_mm_s + limit / cfg.advance_speed_mm_s)
         x, y = p.x_mm, p.y_mm
         travelled, below, z_on = 0.0, 0, z_face

@@ -155,8 +155,9 @@ class DepthStrategy(SearchStrategy):
                 m.log(f"fitted tube tilt {lean:.2f} deg is below what this peg's profile resolves "
                       f"(r sin(tilt) < {TILT_SIGNAL_MIN_MM:g} mm): the peg stays vertical")
         p = m.commanded
+        m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None
-        if m.straighten_and_advance(est.hole_direction_deg, dist, _sigma(m), est.confidence):
+        if m.advance(est.hole_direction_deg, dist, _sigma(m), est.confidence):
             return True
         if not (self.local_spiral and dist is not None and est.offset_mm is not None
                 and m.offset_plausible(dist, _sigma(m))):
@@ -286,8 +287,9 @@ class ParticleStrategy(SearchStrategy):
         est = locate_particle(clean, m.peg, m.tube, m.cfg.tilt_deg, np.random.default_rng(self.seed),
                               n_particles=self.particles, batch=4, passes=3)
         accept_estimate(m, est)
+        m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if est.offset_mm is not None else None
-        return m.straighten_and_advance(est.hole_direction_deg, dist, _sigma(m), est.confidence)
+        return m.advance(est.hole_direction_deg, dist, _sigma(m), est.confidence)
 
 
 def depth_reach_mm(peg_radius_mm: float, inner_radius_mm: float, tilt_deg: float) -> float:
