@@ -38,7 +38,7 @@ def test_half_a_turn_locates_the_hole_to_a_fraction_of_the_clearance(offset):
     assert math.dist(est.offset_mm, offset) < 0.05, est.offset_mm
 
 
-def _est(x, y, confidence=1.0, sigma=0.02, direction=0.0):
+def _est(x, y, confidence=1.0, sigma=0.02, direction=90.0):
     return pt.HoleEstimate(True, direction, "arc:fit", offset_mm=(x, y), offset_sigma_mm=sigma,
                            confidence=confidence)
 
@@ -65,6 +65,19 @@ def test_the_turn_does_not_stop_before_it_has_passed_the_fitted_hole_direction()
     assert stop.offer(_est(1.0, 1.0, direction=350.0), 300)  # and the second that agrees
 
 
+def test_the_turn_does_not_stop_on_a_hole_fitted_at_the_very_start_of_the_arc():
+    """A fitted direction just after the start passes "turned past it" at once, but the arc holds
+    none of its hole-ward flank (MuJoCo: a start 0.7 mm out fitted 3.4 mm off, 3.5 deg after the
+    start): it must lie ARC_LEAD_MARGIN_DEG into the arc."""
+    stop = ArcStop(fit=None, sigma_mm=0.1)  # type: ignore[arg-type]
+    for turned in (120, 150, 180, 210, 240, 270, 300, 330):
+        assert not stop.offer(_est(-3.39, -0.21, direction=3.5), turned)
+    stop = ArcStop(fit=None, sigma_mm=0.1)  # type: ignore[arg-type]
+    stop.start(300.0)  # the same direction 63.5 deg into the arc: a stop
+    assert not stop.offer(_est(-3.39, -0.21, direction=3.5), 120)
+    assert stop.offer(_est(-3.39, -0.21, direction=3.5), 150)
+
+
 @pytest.mark.slow
 def test_a_confident_partial_turn_inserts_with_proof_in_less_robot_time():
     from pegtube.sim import CellConfig, run_episode
@@ -80,6 +93,22 @@ def test_a_confident_partial_turn_inserts_with_proof_in_less_robot_time():
     assert math.dist(part.estimate["offset_mm"], off) < 0.15
     rot = lambda r: r.phase_times_s()["rotate"]  # noqa: E731
     assert rot(part) < 0.75 * rot(full) and part.robot_time_s < full.robot_time_s
+
+
+@pytest.mark.slow
+def test_a_near_centred_start_is_not_stopped_on_a_fit_at_the_start_of_the_arc():
+    """cycle_levers.py --final 200, start 176 (0.73 mm out, the paper's imperfections): two arc
+    fits put the hole 3.5 deg after the start, 3.4 mm away, with confidence 1; the turn stopped
+    at 212 deg and the episode needed a second search (16 s). Now it turns on and inserts once."""
+    from pegtube.sim import run_episode
+
+    fast = dict(rotation_time_s=3.0, rotation_stop="confident", fast_descent=True,
+                descent_speed_mm_s=3.4, wall_speed_mm_s=3.0, tare_time_s=0.1, settle_time_s=0.15,
+                approach_turn_deg_s=90.0, insert_speed_mm_s=12.0)
+    res = run_episode(PEG, TUBE, (-0.6184125389433045, 0.38028986135197346), tilt_deg=7.5, seed=176,
+                      insertion=InsertionConfig(**fast))
+    assert res.success and res.extra["truly_inserted"] and res.searches == 1, res.outcome
+    assert res.robot_time_s < 9.0 and res.extra["peak_true_force_n"] < 30.0
 
 
 class WallClockFake(FakeRobot):

@@ -36,6 +36,7 @@ import numpy as np
 from pegtube.control.config import (
     ARC_CHECK_STEP_DEG,
     ARC_FIRST_CHECK_DEG,
+    ARC_LEAD_MARGIN_DEG,
     ARC_STOP_CONFIDENCE,
 )
 from pegtube.estimation import HoleEstimate, locate_arc
@@ -190,19 +191,23 @@ class ArcStop:
 
     def offer(self, est: HoleEstimate, turned_deg: float) -> bool:
         """One fit of the arc: True if it and the one before are confident, tight and agree, and
-        the turn has passed the fitted hole direction.
+        the fitted hole direction lies inside the arc turned, :data:`ARC_LEAD_MARGIN_DEG` or more
+        after its start.
 
         The last condition is the one that matters most. An arc that has not yet passed over the
         hole-ward cusp can be explained, confidently and stably, by a position 0.5-1 mm off: on
         exact profiles of the paper's tube (80 starts, checks from 120 deg), 2 of 80 stops were
         that far off at 2.7-2.9 mm from the axis, and three agreeing fits in a row instead of two
         did not remove them; requiring the cusp inside the arc did (0 of 240), at the price of a
-        median stop at 240 deg instead of 150 deg.
+        median stop at 240 deg instead of 150 deg. Passed, but not by a fitted direction at the
+        arc's very start: its hole-ward flank was never recorded, and in MuJoCo two starts 0.7 and
+        1.1 mm from the axis (of 200) were fitted 2.3-3.4 mm off with the hole 1.5-3.5 deg after
+        the start, confidently; so the direction must lie :data:`ARC_LEAD_MARGIN_DEG` into the arc.
         """
         sig = est.offset_sigma_mm if est else None
         ok = bool(est) and est.offset_mm is not None and sig is not None and math.isfinite(sig) \
             and sig <= self.sigma_mm and est.confidence >= ARC_STOP_CONFIDENCE \
-            and (est.hole_direction_deg - self.start_azimuth_deg) % 360.0 <= turned_deg
+            and ARC_LEAD_MARGIN_DEG <= (est.hole_direction_deg - self.start_azimuth_deg) % 360.0 <= turned_deg
         self.fits.append({"turned_deg": turned_deg, "ok": float(ok),
                           "confidence": est.confidence if est else 0.0,
                           "sigma_mm": sig if sig is not None else math.nan})

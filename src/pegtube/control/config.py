@@ -20,6 +20,10 @@ ROTATION_STOPS = ("full", "confident")
 #: off by more than the clearance (without the direction rule: a median 150 deg, 2 of 80 off)
 ARC_FIRST_CHECK_DEG = 120.0
 ARC_CHECK_STEP_DEG = 30.0
+#: the fitted hole direction must lie at least this far into the arc: its hole-ward flank recorded
+#: (a fit that put the hole 1.5-3.5 deg after the start, 0.7-1.1 mm starts fitted 2.3-3.4 mm off,
+#: passed the "turned past it" test at once; 2 of 200 MuJoCo episodes then searched twice)
+ARC_LEAD_MARGIN_DEG = 30.0
 ARC_STOP_CONFIDENCE = 0.99
 ARC_STOP_SIGMA_MIN_MM = 0.02
 ARC_STOP_SIGMA_MAX_MM = 0.1
@@ -161,8 +165,9 @@ class InsertionConfig:
             ``ARC_FIRST_CHECK_DEG`` of the turn on, every ``ARC_CHECK_STEP_DEG`` the exact model
             is fitted to the arc recorded so far (:func:`pegtube.estimation.locate_arc`), and the
             rotation stops once two fits in a row are confident (``ARC_STOP_CONFIDENCE``), tight
-            (sigma below ``arc_stop_sigma_mm``), agree within that, and the turn has passed the
-            fitted hole direction (it starts at azimuth 0); else it turns on, and
+            (sigma below ``arc_stop_sigma_mm``), agree within that, and the fitted hole direction
+            lies inside the arc, ``ARC_LEAD_MARGIN_DEG`` or more after its start (the turn starts
+            at azimuth 0); else it turns on, and
             the whole turn is localized as usual. On a real robot the fit runs in a separate
             process while the rotation goes on; in the simulator, at the checkpoint.
         straighten_time_s: duration of the tilt back to the tube's axis.
