@@ -53,7 +53,18 @@ def test_the_box_reads_back_what_it_sends_in_n_and_n_m(box, backend):
                                           "torque_unit": "N-mm"}
     with open_sensor(ati(box, backend=backend, **kw)) as s:
         time.sleep(0.1)
-        got = s.read()
+        # the emulated box is a thread of this process: on a loaded machine it can be starved for
+        # longer than the 20 ms age limit (seen once: 95 ms), and the read says so, correctly;
+        # what this test checks is the values of a fresh sample, so it waits for one (up to 2 s)
+        t_end = time.monotonic() + 2.0
+        while True:
+            try:
+                got = s.read()
+                break
+            except SensorError as exc:
+                if "no new sample" not in str(exc) or time.monotonic() > t_end:
+                    raise
+                time.sleep(0.005)
     np.testing.assert_allclose(got.raw, LOAD, atol=2e-6)  # torque N mm -> N m converted
     np.testing.assert_allclose(got.filtered, LOAD, atol=1e-4)
     assert got.age_s < 0.02 and s.stats.rate_measured_hz == pytest.approx(1000, rel=0.3)
