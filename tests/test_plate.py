@@ -169,3 +169,44 @@ def test_a_peg_jammed_in_a_tight_bore_is_backed_out_slowly(monkeypatch):
     assert res.extra["peak_true_force_n"] < 40.0
     retract = next(p for p in res.phases if p.name == "retract")
     assert retract.end_s - retract.start_s > 5.0  # ~9 mm at 1.5 mm/s, then the free move
+
+
+NIST12_NEAR_AXIS = {  # docs/benchmark/nist_round_12mm_sigma1mm.csv.campaign.json
+    "clearance_mm": [0.1085, 0.1085], "faults": ["none"], "force_noise_n": [0.05, 0.05],
+    "friction": 0.3, "ideal": False, "max_search_time_s": 60.0, "method": "auto",
+    "offset_frac": [0.0, 1.2], "offset_sigma_mm": 1.0, "peg_radius_mm": [5.9915, 5.9915],
+    "plate": True, "prior_from_offsets": True, "repeatability_mm": [0.1, 0.1], "seed": 1010,
+    "strategies": ["depth", "adaptive", "spiral"], "tilt_deg": [7.5, 7.5], "trials": 60,
+    "tube_height_mm": 23.0, "wall_mm": 3.0}
+
+
+def test_auto_in_a_plate_takes_the_deepest_minimum_when_the_model_does_not_explain_the_profile():
+    """tests/data/nist12_near_axis_profile.csv: the profile the MuJoCo cell recorded for NIST's
+    12 mm peg 0.33 mm from the axis of its plate hole (the public benchmark's trial 24 at 1 mm),
+    the hole toward 5.57 deg. The exact model does not explain it (the cap in the hole's mouth);
+    the cusp test, made to tell a tube's hole from its outer rim, picks a sharper dent 157 deg
+    off, and the trial failed twice. A plate has no outer rim: its deepest minimum is the hole's."""
+    from pathlib import Path
+
+    from pegtube.estimation import angle_diff_deg
+    from pegtube.estimation.profile_csv import read_profile_csv
+
+    a, z = read_profile_csv(Path(__file__).parent / "data" / "nist12_near_axis_profile.csv")
+    peg, plate = pt.Peg(5.9915), pt.Tube.plate(6.1, 23.0)
+    est = pt.locate(a, z, peg, plate, 7.5, "auto", fit_tube_tilt=True, max_offset_mm=8.99)
+    assert est.method == "auto:argmin" and "fit failed" in est.reason
+    assert abs(angle_diff_deg(est.hole_direction_deg, 5.57)) < 10.0
+    assert abs(angle_diff_deg(pt.locate(a, z, peg, plate, 7.5, "cusp").hole_direction_deg, 5.57)) > 90
+    # the paper's argmin in a plate is not marked down for an outer rim it does not have
+    assert pt.locate(a, z, peg, plate, 7.5, "argmin").confidence > 0.9
+
+
+@pytest.mark.slow
+def test_the_near_axis_nist_12mm_trial_inserts_at_the_first_search():
+    from pegtube.campaign.trial import run_trial
+
+    t = next(t for t in make_trials(CampaignSpec.from_mapping(NIST12_NEAR_AXIS))
+             if t.key == (24, "depth", "none"))
+    row = run_trial(t)
+    assert row["success"] and row["searches"] == 1 and not row["false_success"], row["outcome"]
+    assert row["peak_true_force_n"] < 30.0

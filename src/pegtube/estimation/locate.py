@@ -43,7 +43,9 @@ def locate(
             convention, up to a constant bias). Non-finite samples are dropped, spikes rejected.
         peg, tube, tilt_deg: what was measured.
         method: ``"argmin"`` (the paper), ``"cusp"``, ``"fit"``, ``"particle"``, or ``"auto"``:
-            the fit when the exact model explains the profile, else the cusp, else the argmin.
+            the fit when the exact model explains the profile, else the cusp, else the argmin;
+            in a plate (no outer rim, so the deepest minimum is the hole's) the argmin after the
+            fit.
         rng: seed or generator for the particle filter (the other methods are deterministic).
         fit_tube_tilt: let ``fit`` (and ``auto``) also estimate the tilt of the tube's axis
             against the robot's z (two more unknowns, a few ms more).
@@ -74,7 +76,7 @@ def locate(
                                     "with an edge, or the peg was not tilted)", clean.alpha_deg.size)
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     runners: dict[str, Callable[[CleanProfile], HoleEstimate]] = {
-        "argmin": locate_argmin,
+        "argmin": lambda c: locate_argmin(c, outer_rim=not tube.is_plate),
         "cusp": locate_cusp,
         "fit": lambda c: locate_fit(c, peg, tube, tilt, max_distance_mm=max_offset_mm,
                                     tube_tilt=fit_tube_tilt),
@@ -83,7 +85,7 @@ def locate(
     if method != "auto":
         est = runners[method](clean)
     else:
-        est = _auto(clean, runners)
+        est = _auto(clean, runners, plate=tube.is_plate)
     if est and (clean.spikes or clean.dropped):
         note = f"{clean.spikes} spikes rejected, {clean.dropped} non-finite samples dropped"
         est = HoleEstimate(**{**est.__dict__, "reason": (est.reason + "; " if est.reason else "") + note})
@@ -160,10 +162,18 @@ def _check_scale(clean: CleanProfile, peg: Peg, tube: Tube, tilt: float, max_off
             "are not depths in mm of a tilted peg on this tube (metres?)")
 
 
-def _auto(clean: CleanProfile, runners: dict[str, Callable[[CleanProfile], HoleEstimate]]) -> HoleEstimate:
+def _auto(clean: CleanProfile, runners: dict[str, Callable[[CleanProfile], HoleEstimate]],
+          plate: bool = False) -> HoleEstimate:
     fit = runners["fit"](clean)
     if fit or fit.details.get("no_edge"):  # no hole in view: a cusp or argmin would pick noise
         return _tag(fit, "auto:fit")
+    if plate:
+        # a plate has no outer rim: its profile's deepest minimum is the hole's wherever the peg
+        # is. The cusp test is for telling the hole's sharp minimum from the outer rim's smooth
+        # one; on a plate it can only pick a sharper, shallower dent (NIST's 12 mm peg 0.33 mm
+        # from the axis, where the model did not explain the profile: the cusp said 208 deg,
+        # the argmin 356, the hole lay at 5.6 deg; both searches failed)
+        return _tag(runners["argmin"](clean), "auto:argmin", f"fit failed: {fit.reason}")
     cusp = runners["cusp"](clean)
     if cusp:
         return _tag(cusp, "auto:cusp", f"fit failed: {fit.reason}")

@@ -115,8 +115,13 @@ def _kink_scan(x: NDArray[np.float64], z: NDArray[np.float64], a0s: NDArray[np.f
     return float(rss_all[t]), float(a0s[t]), coefs[t], ata[t]
 
 
-def locate_argmin(p: CleanProfile) -> HoleEstimate:
-    """The paper's Algorithm III.2: the hole is where the (cleaned) profile is lowest."""
+def locate_argmin(p: CleanProfile, outer_rim: bool = True) -> HoleEstimate:
+    """The paper's Algorithm III.2: the hole is where the (cleaned) profile is lowest.
+
+    ``outer_rim``: the part has one (a tube), so beyond the safe offset the deepest minimum may
+    be the outer rim's; if the other minimum is the sharp one, the confidence says so. A plate
+    (False) has only the hole's minimum to be deepest.
+    """
     i = int(np.argmin(p.depth_mm))
     cands = candidate_minima(p)
     alpha = float(p.alpha_deg[i])
@@ -131,7 +136,7 @@ def locate_argmin(p: CleanProfile) -> HoleEstimate:
     conf = 1.0 if rejected is None else float(1.0 - math.exp(-max(margin, 0.0) / max(p.noise_mm, 1e-4)))
     reason = ""
     details: dict[str, float] = {"depth_mm": float(p.depth_mm[i]), "margin_mm": margin}
-    if rejected is not None:
+    if rejected is not None and outer_rim:
         # ... but the rule "deepest = hole" only holds within the safe offset: beyond it the
         # outer rim's smooth minimum is the deeper one. When the other minimum is the sharp one
         # (the hole's cusp), the deepest point is probably the outer rim: say so.
