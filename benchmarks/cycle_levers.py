@@ -16,8 +16,10 @@ previous ones and adds one:
 8. the insertion at 12 mm/s instead of 8 mm/s (the force loop's stability bound is 13.3 mm/s
    at 16 N; into a bore shallower than the insertion depth the push bottoms out at 37.7 N
    true, 32.3 N at 8 mm/s: measured, docs/cycle_time.md);
-9. the rotation in 2 s, the fastest the turn-rate limit allows: its price is force;
-10. the straightening in 0.3 s instead of 0.6 s (a first run, with it fourth, jammed a start
+9. the proof's wall probes during the insertion, from 3 mm into the bore on
+   (``prove_while_inserting``): across the axis while the push goes on along it;
+10. the rotation in 2 s, the fastest the turn-rate limit allows: its price is force;
+11. the straightening in 0.3 s instead of 0.6 s (a first run, with it fourth, jammed a start
    0.55 mm from the axis at 37-42 N true from then on: measured last, on its own).
 
 The advance blended with the straightening was a lever too, and is not one any more: on 200
@@ -28,7 +30,7 @@ Every other part is the default, including the proof of insertion and every chec
 layer. The paper's Fig. 5 tube, tilt 7.5 deg, the paper's imperfections, friction 0.3, starts
 uniform in distance from 0 to r. Prints the table and the CPU; writes
 ``docs/cycle_time/cycle_levers.csv`` (rows saved as they finish) and ``cycle_levers.png``.
-``--final N`` runs only lever 8 (all that keeps the 3 s turn rate and the 0.6 s straightening)
+``--final N`` runs only lever 9 (all that keeps the 3 s turn rate and the 0.6 s straightening)
 on N starts.
 
 Run: .venv/bin/python benchmarks/cycle_levers.py [--trials 40] [--workers 2] [--summarize]
@@ -50,6 +52,7 @@ LEVERS: list[dict[str, object]] = [
     {"settle_time_s": 0.15},
     {"approach_turn_deg_s": 90.0},
     {"insert_speed_mm_s": 12.0},
+    {"prove_while_inserting": True},
     {"rotation_time_s": 2.0},
     {"straighten_time_s": 0.3},
 ]
@@ -66,7 +69,7 @@ def settings() -> list[_sweep.Setting]:
 
 TITLE = "cycle-time levers applied one after another ({trials} starts, 0 to r, the paper's tube)"
 
-FINAL = 8  # every lever that keeps the 3 s turn rate and the straightening
+FINAL = 9  # every lever that keeps the 3 s turn rate and the straightening
 
 if __name__ == "__main__":
     if "--final" in sys.argv:  # lever FINAL alone, on more starts: its success rate to +- 1 %

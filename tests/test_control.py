@@ -357,3 +357,37 @@ def test_a_fast_descent_moves_at_the_descent_speed_in_free_space_and_touches_dow
     assert fast_res.success and fast_res.peak_force_n < BUDGET_N
     lo, hi = fast_res.evidence["surface_contact"]["expected_mm"]
     assert lo - 0.05 <= fast_res.evidence["surface_contact"]["height_mm"] <= hi + 0.05
+
+
+PROVE_IN = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, prove_while_inserting=True)
+
+
+def test_walls_probed_during_the_insertion_are_the_same_proof_in_less_time():
+    """``prove_while_inserting``: the probes run across the axis while the push goes on along it;
+    the same walls, the same span, judged the same way, and the proof's time is saved."""
+    _, after = run(FakeRobot(PEG, TUBE, FIG5))
+    fake = FakeRobot(PEG, TUBE, FIG5)
+    _, during = run(fake, PROVE_IN)
+    assert after.success and during.success, (after.outcome, during.outcome)
+    a, d = after.evidence["walls"], during.evidence["walls"]
+    assert d["during_insertion"] and "during_insertion" not in a and during.evidence["proven"]
+    assert d["span_mm"] == pytest.approx(a["span_mm"], abs=0.03)
+    assert d["chord_mm"] == pytest.approx(a["chord_mm"], abs=0.03)
+    assert during.evidence["depth_below_surface_mm"] >= CFG.insert_depth_mm - 0.1
+    assert np.hypot(*fake.xy) < TUBE.inner_radius_mm - PEG.radius_mm  # it ends centred, in the bore
+    t = lambda r, *names: sum(r.phase_times_s().get(n, 0.0) for n in names)  # noqa: E731
+    assert t(during, "insert", "verify") < t(after, "insert", "verify") - 0.5
+    assert t(during, "verify") < 0.05 and "probed during the insertion" in during.log[-1]
+    # the probes started only once the peg was 3 mm in
+    z, ph = np.asarray(during.trace["z_mm"]), np.asarray(during.trace["phase"])
+    x, y = np.asarray(during.trace["x_mm"]), np.asarray(during.trace["y_mm"])
+    ins = np.flatnonzero(ph == PHASE_IDS["insert"])
+    moved = ins[np.hypot(x[ins] - x[ins[0]], y[ins] - y[ins[0]]) > 0.01]
+    assert moved.size and z[moved[0]] < -3.0 + 0.2
+    assert fake.peak_true_force_n < BUDGET_N
+
+
+def test_walls_probed_during_the_insertion_still_refuse_a_missing_tube():
+    _, res = run(FakeRobot(PEG, TUBE, FIG5, tube_present=False), PROVE_IN)
+    assert not res.success and res.fault == FaultKind.NOT_PROVEN and "no wall" in res.outcome
+    assert res.evidence["walls"]["during_insertion"] and res.evidence["walls"]["missing"]

@@ -183,6 +183,9 @@ class InsertionConfig:
         jam_time_s: no progress for this long while pushing is a jam.
         wall_force_n: lateral force that marks a wall in the final check.
         wall_speed_mm_s: speed of the guarded lateral moves of that check.
+        prove_while_inserting: that check's probes run during the insertion, from 3 mm into the
+            bore on, instead of after it (the push goes on along the axis while they move across
+            it). False (the default, and every campaign in ``docs/``): after the insertion.
         touch_off_travel_mm: longest guarded descent when the surface height is not given.
         max_searches: rotations allowed per episode.
         max_search_time_s: a cycle-time budget: the search gives up (retracts, "timeout") once
@@ -234,6 +237,7 @@ class InsertionConfig:
     jam_time_s: float = 0.25
     wall_force_n: float = 2.0
     wall_speed_mm_s: float = 1.5
+    prove_while_inserting: bool = False
     touch_off_travel_mm: float = 20.0
     max_searches: int = 2
     max_search_time_s: float | None = None
@@ -274,6 +278,7 @@ class InsertionConfig:
         check_choice("rotation_stop", self.rotation_stop, ROTATION_STOPS)
         check_bool("use_offset", self.use_offset)
         check_bool("fast_descent", self.fast_descent)
+        check_bool("prove_while_inserting", self.prove_while_inserting)
         check_bool("align_to_tube", self.align_to_tube)
         if self.touch_force_n >= self.contact_force_n:
             raise PegtubeError(f"touch_force_n={self.touch_force_n:g} must be smaller than "

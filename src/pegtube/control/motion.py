@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
@@ -77,6 +77,9 @@ _TOUCH_CYCLES = 2  # consecutive readings above the touch force that count as co
 DROP_CONFIRM_S = 0.036  # the force must stay low this long to count as the drop (3 cycles at 83 Hz)
 DROP_SINK_MM = 0.05  # ... and the peg sink this far below its height on the face (2x the 5 N sag)
 _WALL_CYCLES = 2  # consecutive readings that count as meeting a wall
+#: with ``prove_while_inserting`` the wall probes start once the peg is this far into the bore:
+#: its side is then inside the bore's wall, which the probes must meet
+PROVE_FROM_DEPTH_MM = 3.0
 # a tare spread below this is arithmetic, not a sensor's noise (real gauges resolve ~1e-3 N): the
 # frozen-sensor check needs noise to tell a live sensor from a frozen one
 FROZEN_ARM_NOISE_N = 1e-4
@@ -977,6 +980,10 @@ class MotionLayer:
         The admittance along the axis moves at the insertion speed in free sliding and settles at
         ``insert_force_n`` against a resistance, so a jam cannot drive the force up; a force above
         the jam force, or no progress for ``jam_time_s`` while pushing, is a jam.
+
+        With ``prove_while_inserting`` the proof's wall probes (:meth:`verify_walls`) run during
+        the push, from :data:`PROVE_FROM_DEPTH_MM` in on: across the axis, so the push goes on
+        while they move; if the depth is reached first, the peg holds it until they are done.
         """
         cfg = self.cfg
         surf_ref = self.measured_surface_z_mm if self.measured_surface_z_mm is not None else self.surface()
@@ -986,7 +993,13 @@ class MotionLayer:
         s_target = (p.z_mm - target_z) / axis[2]
         adm = Admittance(cfg.insert_force_n, cfg.insert_force_n / cfg.insert_speed_mm_s, None,
                          cfg.insert_speed_mm_s)
-        t_end = self.time_budget(max(s_target, 1.0) / cfg.insert_speed_mm_s)
+        proof: Generator[np.ndarray, tuple[Reading, np.ndarray], dict[str, Any]] | None = None
+        proof_ev: dict[str, Any] | None = None
+        lateral = np.zeros(3)
+        nominal = max(s_target, 1.0) / cfg.insert_speed_mm_s
+        if cfg.prove_while_inserting:
+            nominal += self._proof_nominal_s()
+        t_end = self.time_budget(nominal)
         s = 0.0
         window = max(2, round(cfg.jam_time_s / self.period_s))
         hist: deque[float] = deque(maxlen=window)
@@ -994,7 +1007,8 @@ class MotionLayer:
         f_ax = 0.0
         while True:
             s = min(s_target, s - adm.dz_mm(f_ax, self.period_s))
-            x, y, z = start - axis * s
+            base = start - axis * s
+            x, y, z = base + lateral
             r = self.step(p.moved(x_mm=float(x), y_mm=float(y), z_mm=float(z),
                                   tilt_deg=self.tube_axis_deg[0], azimuth_deg=self.tube_axis_deg[1]))
             m = np.array([r.pose.x_mm, r.pose.y_mm, r.pose.z_mm])
@@ -1008,7 +1022,16 @@ class MotionLayer:
                     and f_ax > 0.5 * cfg.insert_force_n and s_meas < s_target - 0.05):
                 raise Abort(f"jammed during insertion at {s_meas:.3f} mm in: no progress for "
                             f"{cfg.jam_time_s:g} s while pushing with {f_ax:.1f} N", FaultKind.JAM)
-            if s_meas >= s_target - 0.05:
+            if proof is not None and proof_ev is None:
+                try:
+                    lateral = proof.send((r, base))
+                except StopIteration as done:
+                    proof_ev = done.value
+            elif (proof is None and cfg.prove_while_inserting
+                  and s_meas >= min(PROVE_FROM_DEPTH_MM, s_target - 0.05)):
+                proof = self._wall_proof(self.res.hole_direction_deg or 0.0)
+                lateral = next(proof)
+            if s_meas >= s_target - 0.05 and (not cfg.prove_while_inserting or proof_ev is not None):
                 break
             self.check_time(t_end)
         depth = surf_ref - self._last.z_mm
@@ -1017,6 +1040,15 @@ class MotionLayer:
                                             else "given")
         self.log(f"inserted to z = {self._last.z_mm:.3f} mm, {depth:.3f} mm below the "
                  f"{self.evidence['depth_reference']} surface")
+        if proof_ev is not None:
+            proof_ev["during_insertion"] = True
+            proof_ev["centre_xy_mm"] = [self._cmd.x_mm, self._cmd.y_mm]
+            self.evidence["walls"] = proof_ev
+
+    def _proof_nominal_s(self) -> float:
+        """The proof's nominal duration: four probes across, four moves back [s]."""
+        clearance = self.tube.inner_radius_mm - self.peg.radius_mm
+        return 6.0 * (2.0 * clearance + 0.5) / self.cfg.wall_speed_mm_s
 
     def verify_walls(self, direction_deg: float = 0.0) -> dict[str, Any]:
         """The proof: guarded moves across the hole meet opposite walls at the expected span.
@@ -1027,17 +1059,64 @@ class MotionLayer:
         the same along +v and -v (v perpendicular to u) crosses the full diameter: those two
         travels add up to the diametral clearance (plus the deflection at the threshold force)
         inside a hole; in the air, beside the tube or on a wrong feature they do not. The peg
-        ends centred in the bore.
+        ends centred in the bore. With ``prove_while_inserting`` the probes ran during the
+        insertion (:meth:`insert`), and this judges what they found.
 
         Raises:
             Abort: (not proven) when a wall is missing or the span is wrong.
         """
-        cfg = self.cfg
         self.begin(Phase.VERIFY)
+        ev = self.evidence.get("walls")
+        if not (ev and ev.get("during_insertion")):
+            home = self._cmd
+            base = np.array([home.x_mm, home.y_mm, home.z_mm])
+            t_end = self.time_budget(self._proof_nominal_s())
+            proof = self._wall_proof(direction_deg)
+            off = next(proof)
+            while True:
+                r = self.step(home.moved(x_mm=home.x_mm + off[0], y_mm=home.y_mm + off[1],
+                                         z_mm=home.z_mm + off[2]))
+                try:
+                    off = proof.send((r, base))
+                except StopIteration as done:
+                    ev = done.value
+                    break
+                self.check_time(t_end)
+            ev["centre_xy_mm"] = [self._cmd.x_mm, self._cmd.y_mm]
+            self.evidence["walls"] = ev
+        assert ev is not None
+        missing, span, chord, expected = ev["missing"], ev["span_mm"], ev["chord_mm"], ev["expected_span_mm"]
+        lo, hi = ev["allowed_mm"]
+        if missing:
+            raise Abort(f"not inserted: no wall within {ev['max_travel_mm']:.2f} mm on the "
+                        f"{' and '.join(missing)} side: the peg is not in a hole (tube absent or moved, "
+                        "or the peg beside it)", FaultKind.NOT_PROVEN)
+        if not ev["ok"]:
+            raise Abort(f"not proven: the walls are {span:.3f} mm apart across the bore (chord {chord:.3f} "
+                        f"mm), expected {expected:.3f} mm (-{expected - lo:g}/+{hi - expected:.2f}): the "
+                        "peg is not in this hole, or is wedged", FaultKind.NOT_PROVEN)
+        self.log(f"walls found {span:.3f} mm apart across the bore (first chord {chord:.3f} mm), "
+                 f"clearance {expected:.3f} mm; the peg is centred"
+                 + (" (probed during the insertion)" if ev.get("during_insertion") else ""))
+        return ev
+
+    def _wall_proof(self, direction_deg: float
+                    ) -> Generator[np.ndarray, tuple[Reading, np.ndarray], dict[str, Any]]:
+        """The probes of :meth:`verify_walls`, one cycle at a time.
+
+        Yields the peg's lateral set-point relative to a base point on the tube's axis line and
+        receives each cycle's reading with the base point of that cycle (fixed for the proof at
+        the inserted pose, moving down the axis during the insertion: the probes' directions are
+        perpendicular to the axis, so the push does not enter their travel). Returns the
+        evidence (``ok``, spans, missing walls).
+        """
+        cfg = self.cfg
         clearance = self.tube.inner_radius_mm - self.peg.radius_mm
         expected = 2.0 * clearance
         max_travel = expected + 0.5
         axis = tool_axis(*self.tube_axis_deg)
+        step = cfg.wall_speed_mm_s * self.period_s
+        back = 2.0 * step  # moves back across the bore at twice the probe speed
 
         def across(deg: float) -> np.ndarray:
             phi = math.radians(deg)
@@ -1045,61 +1124,53 @@ class MotionLayer:
             w -= axis * float(w @ axis)
             return np.asarray(w / np.linalg.norm(w))
 
-        def shifted(p: ToolPose, w: np.ndarray, d: float) -> ToolPose:
-            return p.moved(x_mm=p.x_mm + w[0] * d, y_mm=p.y_mm + w[1] * d, z_mm=p.z_mm + w[2] * d)
+        home = np.zeros(3)  # the probes' start, relative to the base point
 
-        tol_lo, tol_hi = 0.1, 0.35 + 0.5 * clearance
-        home = self._cmd
+        def probe(u: np.ndarray) -> Generator[np.ndarray, tuple[Reading, np.ndarray], tuple[float, float]]:
+            """Along u until the wall pushes back: (the measured travel or nan, the commanded)."""
+            d, hits = 0.0, 0
+            while d < max_travel:
+                d += step
+                r, base = yield home + u * d
+                hits = hits + 1 if r.along(u, guarded=True) < -cfg.wall_force_n else 0
+                if hits >= _WALL_CYCLES:
+                    m = np.array([r.pose.x_mm, r.pose.y_mm, r.pose.z_mm]) - base - home
+                    return float(max(0.0, m @ u)), d
+            return math.nan, d
+
+        def move(frm: np.ndarray, to: np.ndarray) -> Generator[np.ndarray, tuple[Reading, np.ndarray], None]:
+            dist = float(np.linalg.norm(to - frm))
+            f = 0.0
+            while f < 1.0 - 1e-12:
+                f = min(1.0, f + (back / dist if dist > 1e-12 else 1.0))
+                yield frm + (to - frm) * f
+
         spans: dict[str, tuple[float, float]] = {}
         missing: list[str] = []
         for name, w in (("u", across(direction_deg)), ("v", across(direction_deg + 90.0))):
-            plus = self._probe_wall(home, w, max_travel)
-            self.move_to(home, guarded=False, speed_mm_s=cfg.wall_speed_mm_s * 2)
-            minus = self._probe_wall(home, -w, max_travel)
+            plus, d_cmd = yield from probe(w)
+            yield from move(home + w * d_cmd, home)
+            minus, d_cmd = yield from probe(-w)
+            at = home - w * d_cmd
             spans[name] = (plus, minus)
             missing += [f"{'+' if k == 0 else '-'}{name}" for k, d in enumerate((plus, minus))
                         if not math.isfinite(d)]
             if missing:
-                self.move_to(home, guarded=False, speed_mm_s=cfg.wall_speed_mm_s * 2)
+                yield from move(at, home)
                 break
-            home = shifted(home, w, 0.5 * (plus - minus))  # the middle of this chord
-            self.move_to(home, guarded=False, speed_mm_s=cfg.wall_speed_mm_s * 2)
+            mid = home + w * (0.5 * (plus - minus))  # the middle of this chord
+            yield from move(at, mid)
+            home = mid
+        tol_lo, tol_hi = 0.1, 0.35 + 0.5 * clearance
         chord = sum(spans["u"]) if "u" in spans and not missing else math.nan
         span = sum(spans["v"]) if "v" in spans and not missing else math.nan
         ok = not missing and expected - tol_lo <= span <= expected + tol_hi and chord <= expected + tol_hi
-        ev = {"direction_deg": direction_deg, "chord_mm": chord, "span_mm": span,
-              "plus_mm": spans.get("v", (math.nan,))[0], "minus_mm": spans.get("v", (math.nan, math.nan))[1],
-              "expected_span_mm": expected, "allowed_mm": [expected - tol_lo, expected + tol_hi],
-              "centre_xy_mm": [home.x_mm, home.y_mm], "ok": ok}
-        self.evidence["walls"] = ev
-        if missing:
-            raise Abort(f"not inserted: no wall within {max_travel:.2f} mm on the {' and '.join(missing)} "
-                        "side: the peg is not in a hole (tube absent or moved, or the peg beside it)",
-                        FaultKind.NOT_PROVEN)
-        if not ok:
-            raise Abort(f"not proven: the walls are {span:.3f} mm apart across the bore (chord {chord:.3f} "
-                        f"mm), expected {expected:.3f} mm (-{tol_lo:g}/+{tol_hi:.2f}): the peg is not in "
-                        "this hole, or is wedged", FaultKind.NOT_PROVEN)
-        self.log(f"walls found {span:.3f} mm apart across the bore (first chord {chord:.3f} mm), "
-                 f"clearance {expected:.3f} mm; the peg is centred")
-        return ev
-
-    def _probe_wall(self, home: ToolPose, u: np.ndarray, max_travel_mm: float) -> float:
-        """Travel along ``u`` until the wall pushes back (nan: no wall within ``max_travel_mm``)."""
-        cfg = self.cfg
-        step = cfg.wall_speed_mm_s * self.period_s
-        t_end = self.time_budget(max_travel_mm / cfg.wall_speed_mm_s)
-        d, hits = 0.0, 0
-        while d < max_travel_mm:
-            d += step
-            r = self.step(home.moved(x_mm=home.x_mm + u[0] * d, y_mm=home.y_mm + u[1] * d,
-                                     z_mm=home.z_mm + u[2] * d))
-            hits = hits + 1 if r.along(u, guarded=True) < -cfg.wall_force_n else 0
-            if hits >= _WALL_CYCLES:
-                m = np.array([r.pose.x_mm - home.x_mm, r.pose.y_mm - home.y_mm, r.pose.z_mm - home.z_mm])
-                return float(max(0.0, m @ u))
-            self.check_time(t_end)
-        return math.nan
+        return {"direction_deg": direction_deg, "chord_mm": chord, "span_mm": span,
+                "plus_mm": spans.get("v", (math.nan,))[0],
+                "minus_mm": spans.get("v", (math.nan, math.nan))[1],
+                "expected_span_mm": expected, "allowed_mm": [expected - tol_lo, expected + tol_hi],
+                "max_travel_mm": max_travel, "missing": missing,
+                "centre_offset_mm": [float(v) for v in home], "ok": ok}
 
     def retract(self) -> None:
         """Back out along the tube's axis to above the approach height (best effort).
