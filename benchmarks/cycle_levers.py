@@ -20,7 +20,11 @@ previous ones and adds one:
    (``prove_while_inserting``): across the axis while the push goes on along it;
 10. the rotation in 2 s, the fastest the turn-rate limit allows: its price is force;
 11. the straightening in 0.3 s instead of 0.6 s (a first run, with it fourth, jammed a start
-   0.55 mm from the axis at 37-42 N true from then on: measured last, on its own).
+   0.55 mm from the axis at 37-42 N true from then on: measured late, on its own);
+12. the advance's creep at 3 mm/s instead of 2 mm/s (dropping in, the peg meets the far wall at
+   it: 3 x 200 x 0.046 = 28 N with a healthy sensor, 42 N with one frozen at that moment, inside
+   the 50 N budget, whose contact speed is 3.46 mm/s);
+13. settling 0.1 s instead of 0.15 s.
 
 The advance blended with the straightening was a lever too, and is not one any more: on 200
 starts one confident but wrong arc fit slid the tilted peg into the bore's edge (49 N true, a
@@ -31,7 +35,7 @@ layer. The paper's Fig. 5 tube, tilt 7.5 deg, the paper's imperfections, frictio
 uniform in distance from 0 to r. Prints the table and the CPU; writes
 ``docs/cycle_time/cycle_levers.csv`` (rows saved as they finish) and ``cycle_levers.png``.
 ``--final N`` runs only lever 9 (all that keeps the 3 s turn rate and the 0.6 s straightening)
-on N starts.
+on N starts (``cycle_fast.csv``); ``--final N --lever K`` lever K (``cycle_lever_K.csv``).
 
 Run: .venv/bin/python benchmarks/cycle_levers.py [--trials 40] [--workers 2] [--summarize]
 """
@@ -55,6 +59,8 @@ LEVERS: list[dict[str, object]] = [
     {"prove_while_inserting": True},
     {"rotation_time_s": 2.0},
     {"straighten_time_s": 0.3},
+    {"advance_speed_mm_s": 3.0},
+    {"settle_time_s": 0.1},
 ]
 
 
@@ -72,11 +78,21 @@ TITLE = "cycle-time levers applied one after another ({trials} starts, 0 to r, t
 FINAL = 9  # every lever that keeps the 3 s turn rate and the straightening
 
 if __name__ == "__main__":
-    if "--final" in sys.argv:  # lever FINAL alone, on more starts: its success rate to +- 1 %
+    if "--final" in sys.argv:  # one lever's setting alone, on more starts: its success rate to +- 1 %
         i = sys.argv.index("--final")
         n = int(sys.argv[i + 1])
         del sys.argv[i:i + 2]
+        lever, name = FINAL, "cycle_fast"
+        if "--lever" in sys.argv:
+            i = sys.argv.index("--lever")
+            arg = sys.argv[i + 1] if i + 1 < len(sys.argv) else ""
+            if not (arg.isdigit() and int(arg) < len(LEVERS)):
+                print(f"cycle_levers.py: error: --lever {arg!r}: allowed 0-{len(LEVERS) - 1}", file=sys.stderr)
+                sys.exit(2)
+            lever = int(arg)
+            del sys.argv[i:i + 2]
+            name = "cycle_fast" if lever == FINAL else f"cycle_lever_{lever}"
         sys.argv += ["--trials", str(n)] if "--trials" not in sys.argv else []
-        sys.exit(_sweep.main(__doc__ or "", "cycle_fast", [settings()[FINAL]], n, 9.42, "levers", "",
-                             f"the levers 1-{FINAL} together ({{trials}} starts, 0 to r, the paper's tube)"))
+        sys.exit(_sweep.main(__doc__ or "", name, [settings()[lever]], n, 9.42, "levers", "",
+                             f"the levers 1-{lever} together ({{trials}} starts, 0 to r, the paper's tube)"))
     sys.exit(_sweep.main(__doc__ or "", "cycle_levers", settings(), 40, 9.42, "levers", "", TITLE))
