@@ -87,7 +87,8 @@ if __name__ == "__main__":
             i = sys.argv.index("--lever")
             arg = sys.argv[i + 1] if i + 1 < len(sys.argv) else ""
             if not (arg.isdigit() and int(arg) < len(LEVERS)):
-                print(f"cycle_levers.py: error: --lever {arg!r}: allowed 0-{len(LEVERS) - 1}", file=sys.stderr)
+                print(f"cycle_levers.py: error: --lever {arg!r}: allowed 0-{len(LEVERS) - 1}",
+                      file=sys.stderr)
                 sys.exit(2)
             lever = int(arg)
             del sys.argv[i:i + 2]
