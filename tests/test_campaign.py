@@ -129,3 +129,28 @@ def test_bad_toml_config(tmp_path):
     cfg.write_text("[campaign]\ntrials = 2\ncolour = 'red'\n")
     proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"))
     assert proc.returncode == 2 and "unknown campaign keys ['colour']" in proc.stderr
+
+
+def test_a_search_table_sets_the_procedure_of_every_trial(tmp_path):
+    """``[campaign.search]``: any InsertionConfig setting for every trial (the cycle-time levers),
+    stored with the spec (a resume with other settings is refused); one-line errors."""
+    from pegtube.campaign.trial import run_trial
+
+    spec = CampaignSpec(trials=1, seed=5, strategies=("depth",), offset_frac=(0.6, 0.6))
+    fast = CampaignSpec.from_mapping({**json.loads(spec.to_json()),
+                                      "search": {"rotation_time_s": 3.0, "safety": {"force_limit_n": 38.0}}})
+    assert fast != spec and CampaignSpec.from_mapping(json.loads(fast.to_json())) == fast
+    old = json.loads(spec.to_json())
+    del old["search"]  # a spec stored before the table existed is the same spec
+    assert CampaignSpec.from_mapping(old) == spec
+    slow_row, fast_row = run_trial(make_trials(spec)[0]), run_trial(make_trials(fast)[0])
+    assert slow_row["success"] and fast_row["success"], (slow_row["outcome"], fast_row["outcome"])
+    assert fast_row["robot_time_s"] < slow_row["robot_time_s"] - 2.5  # the 3 s turn
+    cfg = tmp_path / "c.toml"
+    for table, needle in (("method = 'fit'", "set by the campaign itself"),
+                          ("rotation_time_s = -1", "rotation_time_s"),
+                          ("colour = 'red'", "unknown keys ['colour']")):
+        cfg.write_text(f"[campaign]\ntrials = 1\n[campaign.search]\n{table}\n")
+        proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
+        assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()

@@ -11,11 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from pegtube.control.config import GAUSSIAN_99_RADIUS
+from pegtube.control.config import GAUSSIAN_99_RADIUS, InsertionConfig
 from pegtube.control.strategies import STRATEGIES
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 from pegtube.sim.faults import FAULT_CLASSES
 
+#: InsertionConfig fields a campaign sets from its own keys (not allowed in ``search``)
+_SET_BY_CAMPAIGN = ("method", "max_search_time_s", "start_uncertainty_mm", "start_sigma_mm")
 _RANGES = ("peg_radius_mm", "clearance_mm", "tilt_deg", "offset_frac", "force_noise_n",
            "repeatability_mm")
 # what the simulated cell can hold (its table is 400 mm square) and what is still a peg in a tube
@@ -68,6 +70,10 @@ class CampaignSpec:
             (``InsertionConfig.start_uncertainty_mm``); with Gaussian offsets, within the radius
             that holds 99 % of them, sqrt(2 ln 100) sigma = 3.03 sigma (+ 0.5 mm). Off: the
             controller's default, 1.5 r.
+        search: settings of the procedure (``InsertionConfig``, its ``safety`` as a sub-table)
+            for every trial, e.g. the cycle-time levers of docs/cycle_time.md: a
+            ``[campaign.search]`` table. Not the keys the campaign sets itself (``method``,
+            ``max_search_time_s``, ``start_uncertainty_mm``, ``start_sigma_mm``).
     """
 
     trials: int = 50
@@ -91,6 +97,7 @@ class CampaignSpec:
     method: str = "auto"
     prior_from_offsets: bool = False
     max_search_time_s: float = 0.0
+    search: dict[str, Any] = field(default_factory=dict)
 
     def prior_radius_mm(self, peg_radius_mm: float) -> float:
         """The prior radius handed to the strategies with ``prior_from_offsets`` [mm]."""
@@ -148,6 +155,13 @@ class CampaignSpec:
         check_bool("plate", self.plate)
         check_bool("prior_from_offsets", self.prior_from_offsets)
         check_choice("method", self.method, ("auto", "argmin", "cusp", "fit", "particle"))
+        if not isinstance(self.search, dict):
+            raise PegtubeError(f"search={self.search!r}: a table of InsertionConfig settings is required")
+        own = sorted(set(self.search) & set(_SET_BY_CAMPAIGN))
+        if own:
+            raise PegtubeError(f"search: {own} are set by the campaign itself (method, max_search_time_s, "
+                               "prior_from_offsets); allowed: any other InsertionConfig field")
+        InsertionConfig.from_mapping(self.search, "search")  # one-line errors now, not in a worker
         reach = self.range_of("offset_frac")[1] * self.range_of("peg_radius_mm")[1]
         if reach > _MAX_START_MM:
             raise PegtubeError(f"offset_frac x peg_radius_mm reaches {reach:g} mm; the simulated cell allows "
@@ -247,6 +261,8 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                     extra["start_sigma_mm"] = spec.offset_sigma_mm
                 if spec.chamfer_mm > 0:
                     extra.update(chamfer_mm=spec.chamfer_mm, chamfer_angle_deg=spec.chamfer_angle_deg)
+                if spec.search:
+                    extra["search"] = dict(spec.search)
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f, extra))

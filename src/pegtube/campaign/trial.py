@@ -51,10 +51,11 @@ def run_trial(t: TrialSpec) -> dict[str, Any]:
                 chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
     res = run_episode(Peg(t.peg_radius_mm), tube,
                       (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
-                      insertion=InsertionConfig(method=t.method,
-                                                start_uncertainty_mm=t.extra.get("start_uncertainty_mm"),
-                                                start_sigma_mm=t.extra.get("start_sigma_mm"),
-                                                max_search_time_s=t.extra.get("max_search_time_s")),
+                      insertion=InsertionConfig.from_mapping({
+                          **t.extra.get("search", {}), "method": t.method,
+                          "start_uncertainty_mm": t.extra.get("start_uncertainty_mm"),
+                          "start_sigma_mm": t.extra.get("start_sigma_mm"),
+                          "max_search_time_s": t.extra.get("max_search_time_s")}, "search"),
                       strategy=strategy_for(t))
     phases = res.phase_times_s()
     row: dict[str, Any] = {k: v for k, v in asdict(t).items() if k in SPEC_COLUMNS}
