@@ -391,3 +391,23 @@ def test_walls_probed_during_the_insertion_still_refuse_a_missing_tube():
     _, res = run(FakeRobot(PEG, TUBE, FIG5, tube_present=False), PROVE_IN)
     assert not res.success and res.fault == FaultKind.NOT_PROVEN and "no wall" in res.outcome
     assert res.evidence["walls"]["during_insertion"] and res.evidence["walls"]["missing"]
+
+
+def test_a_quick_straightening_is_slowed_only_near_the_axis():
+    """``straighten_time_s`` 0.3 s, but no quicker than 0.6 s where the estimate puts the peg within
+    r / 4 of the axis (or gives no offset): there the rim drops into the bore's mouth as the peg
+    turns upright (MuJoCo: 0.3 s jammed a start 0.79 mm out at 38.6 N, 1 in 200)."""
+    quick = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, straighten_time_s=0.3)
+
+    def tilt_back_s(res):
+        t, ph, tilt = (np.asarray(res.trace[k]) for k in ("time_s", "phase", "tilt_deg"))
+        sel = np.flatnonzero((ph == PHASE_IDS["straighten"]) & (tilt > 1e-6))
+        return float(t[sel[-1]] - t[sel[0]]) + 0.012
+
+    _, far = run(FakeRobot(PEG, TUBE, FIG5), quick)
+    _, near = run(FakeRobot(PEG, TUBE, (0.8, 0.3, 3.0)), quick)
+    assert far.success and near.success, (far.outcome, near.outcome)
+    off = near.estimated_offset_mm
+    assert off is None or math.hypot(*off) < 0.25 * PEG.radius_mm
+    assert tilt_back_s(far) == pytest.approx(0.3, abs=0.03)
+    assert tilt_back_s(near) == pytest.approx(0.6, abs=0.03)

@@ -80,6 +80,12 @@ _WALL_CYCLES = 2  # consecutive readings that count as meeting a wall
 #: with ``prove_while_inserting`` the wall probes start once the peg is this far into the bore:
 #: its side is then inside the bore's wall, which the probes must meet
 PROVE_FROM_DEPTH_MM = 3.0
+#: a peg this close to the axis (a fraction of r), or with no fitted offset (the fit fails mostly
+#: there: the cap sits in the bore's mouth), straightens in no less than this: quicker, its rim
+#: meets the bore's edge as it drops into the mouth (0.3 s jammed a start 0.79 mm out at 38.6 N,
+#: 1 in 200; 0.6 s inserted it)
+NEAR_AXIS_FRAC = 0.25
+NEAR_AXIS_STRAIGHTEN_S = 0.6
 # a tare spread below this is arithmetic, not a sensor's noise (real gauges resolve ~1e-3 N): the
 # frozen-sensor check needs noise to tell a live sensor from a frozen one
 FROZEN_ARM_NOISE_N = 1e-4
@@ -713,8 +719,12 @@ class MotionLayer:
     def _last_fz(self) -> float:
         return self.trace["fz_filtered_n"][-1] if self.trace["fz_filtered_n"] else 0.0
 
-    def straighten(self, force_control: bool, to_deg: tuple[float, float] | None = None) -> None:
+    def straighten(self, force_control: bool, to_deg: tuple[float, float] | None = None,
+                   near_axis: bool = False) -> None:
         """Turn the peg from its tilt to the tube's axis (default) or ``to_deg`` = (tilt, azimuth).
+
+        ``near_axis``: the estimate puts the peg near the axis (see :meth:`near_axis`): no quicker
+        than :data:`NEAR_AXIS_STRAIGHTEN_S`.
 
         Under force control the contact force is kept, with the feed-forward of the cap centre's
         drop: resting on its rim, the centre sits r sin(tilt relative to the face) above it.
@@ -733,7 +743,8 @@ class MotionLayer:
         n0 = tool_axis(p.tilt_deg, p.azimuth_deg)
         n1 = tool_axis(tilt1, az1)
         ang = math.acos(max(-1.0, min(1.0, float(n0 @ n1))))
-        steps = max(1, round(cfg.straighten_time_s / self.period_s))
+        duration = max(cfg.straighten_time_s, NEAR_AXIS_STRAIGHTEN_S) if near_axis else cfg.straighten_time_s
+        steps = max(1, round(duration / self.period_s))
         r = self.peg.radius_mm
         z = p.z_mm
         adm = self._admittance(cfg.contact_force_n, 5.0)
@@ -759,6 +770,11 @@ class MotionLayer:
             prev_n = n
         if force_control:
             self.hold_force(min(0.25, cfg.settle_time_s))
+
+    def near_axis(self, offset_mm: tuple[float, float] | None) -> bool:
+        """Whether an estimate puts the peg near the tube's axis: a fitted offset within
+        :data:`NEAR_AXIS_FRAC` r, or none (the fit failed; it fails mostly there)."""
+        return offset_mm is None or math.hypot(*offset_mm) < NEAR_AXIS_FRAC * self.peg.radius_mm
 
     def advance(self, direction_deg: float, distance_mm: float | None = None,
                 sigma_mm: float | None = None, confidence: float = 1.0) -> bool:

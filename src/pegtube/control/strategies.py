@@ -155,7 +155,7 @@ class DepthStrategy(SearchStrategy):
                 m.log(f"fitted tube tilt {lean:.2f} deg is below what this peg's profile resolves "
                       f"(r sin(tilt) < {TILT_SIGNAL_MIN_MM:g} mm): the peg stays vertical")
         p = m.commanded
-        m.straighten(force_control=True)
+        m.straighten(force_control=True, near_axis=m.near_axis(est.offset_mm))
         dist = math.hypot(*est.offset_mm) if (self.use_offset and est.offset_mm is not None) else None
         if m.advance(est.hole_direction_deg, dist, _sigma(m), est.confidence):
             return True
