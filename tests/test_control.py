@@ -411,3 +411,21 @@ def test_a_quick_straightening_is_slowed_only_near_the_axis():
     assert off is None or math.hypot(*off) < 0.25 * PEG.radius_mm
     assert tilt_back_s(far) == pytest.approx(0.3, abs=0.03)
     assert tilt_back_s(near) == pytest.approx(0.6, abs=0.03)
+
+
+@pytest.mark.parametrize("fault,kind,needle", [
+    ({"ft_nan_at_s": 0.45}, FaultKind.SENSOR, "not finite"),
+    ({"ft_freeze_at_s": 0.45, "ft_freeze_for_s": 0.5}, FaultKind.SENSOR, "frozen"),
+    ({"stall_at_s": 0.45}, FaultKind.TRACKING, "does not follow"),
+    ({"ft_raise_at_s": 0.45}, FaultKind.ROBOT_ERROR, "F/T driver error"),
+])
+def test_a_fault_while_the_walls_are_probed_during_the_insertion_stops_it(fault, kind, needle):
+    """The probes run 0.37 s into the insertion on (3 mm at 8 mm/s): a fault 0.45 s in hits them."""
+    _, clean = run(FakeRobot(PEG, TUBE, FIG5), PROVE_IN)
+    t_insert = next(p.start_s for p in clean.phases if p.name == "insert")
+    fake = FakeRobot(PEG, TUBE, FIG5)
+    shifted = {k: (v + t_insert if k.endswith("_at_s") else v) for k, v in fault.items()}
+    _, res = run(FaultyRobot(fake, Faults(**shifted), seed=1), PROVE_IN)
+    assert not res.success and res.fault == kind and needle in res.outcome, res.outcome
+    assert "walls" not in res.evidence and not res.evidence.get("proven")
+    assert fake.peak_true_force_n < BUDGET_N
