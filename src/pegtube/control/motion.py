@@ -1062,7 +1062,8 @@ class MotionLayer:
             self.evidence["walls"] = proof_ev
 
     def _proof_nominal_s(self) -> float:
-        """The proof's nominal duration: four probes across, four moves back [s]."""
+        """The proof's nominal duration [s]: four probes of up to ``2 c + 0.5`` mm at the probe
+        speed and four moves back at twice it."""
         clearance = self.tube.inner_radius_mm - self.peg.radius_mm
         return 6.0 * (2.0 * clearance + 0.5) / self.cfg.wall_speed_mm_s
 
