@@ -159,8 +159,9 @@ class CampaignSpec:
             raise PegtubeError(f"search={self.search!r}: a table of InsertionConfig settings is required")
         own = sorted(set(self.search) & set(_SET_BY_CAMPAIGN))
         if own:
-            raise PegtubeError(f"search: {own} are set by the campaign itself (method, max_search_time_s, "
-                               "prior_from_offsets); allowed: any other InsertionConfig field")
+            raise PegtubeError(f"search: {own} are set by the campaign's own keys (method, "
+                               "max_search_time_s, prior_from_offsets with offset_sigma_mm): set by the "
+                               "campaign itself; allowed: any other InsertionConfig field")
         InsertionConfig.from_mapping(self.search, "search")  # one-line errors now, not in a worker
         reach = self.range_of("offset_frac")[1] * self.range_of("peg_radius_mm")[1]
         if reach > _MAX_START_MM:
