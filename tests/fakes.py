@@ -20,6 +20,8 @@ from pegtube.control import ToolPose, Wrench
 
 class FakeRobot:
     period_s = 0.012
+    #: its clock advances only when the controller cycles it: long work is done in place
+    simulated_time = True
 
     def __init__(self, peg, tube, start, stiffness_n_per_mm=200.0, lateral_n_per_mm=50.0, frozen=False,
                  force_spike_at_s=None, plugged=False, noise_n=0.05, seed=0, tube_present=True,

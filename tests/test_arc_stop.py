@@ -129,34 +129,36 @@ class WallClockFake(FakeRobot):
 def test_on_a_real_time_robot_the_arc_is_fitted_in_another_process_while_the_turn_goes_on():
     """The fits run in a worker process (the loop is never blocked by them): their answers arrive
     while the peg keeps turning, and the episode inserts with proof."""
-    import pegtube.control.arcstop as arcstop
+    from pegtube.control import offloop
 
     robot = WallClockFake(PEG, TUBE, (-7.53, -7.2, 3.0))
     cfg = InsertionConfig(rotation_time_s=6.0, surface_z_mm=0.0, rotation_stop="confident")
     res = InsertionController(robot, PEG, TUBE, cfg).run()
-    worker = arcstop._worker()
+    worker = offloop.worker()
     assert res.success and res.evidence["proven"], res.outcome
-    assert worker._proc.poll() is None and worker.answered >= res.extra["arc_fits"] >= 1
+    assert worker is not None and worker.alive and worker.answered >= res.extra["arc_fits"] >= 1
     assert res.extra["rotation_arc_deg"] < 360.0 and res.estimate["method"] == "arc:fit"
 
 
 def test_without_a_worker_process_a_real_time_robot_turns_the_whole_circle(monkeypatch):
-    """If the fit's subprocess cannot be started, the turn is whole and the episode the paper's."""
+    """If the worker subprocess cannot be started, the turn is whole and the episode the paper's
+    (the localization then runs in a thread)."""
     import subprocess
 
-    import pegtube.control.arcstop as arcstop
+    from pegtube.control import offloop
 
     def refuse(*a, **kw):
         raise OSError("no processes left")
 
-    arcstop._worker.cache_clear()
+    offloop.worker.cache_clear()
     monkeypatch.setattr(subprocess, "Popen", refuse)
     try:
-        robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))  # not simulated_time: the real-robot path
+        robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))
+        robot.simulated_time = False  # the real-robot path
         cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, rotation_stop="confident")
         res = InsertionController(robot, PEG, TUBE, cfg).run()
     finally:
-        arcstop._worker.cache_clear()
+        offloop.worker.cache_clear()
     assert res.success and res.extra["rotation_arc_deg"] == 360.0 and res.extra["arc_fits"] == 0
 
 

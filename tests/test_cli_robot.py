@@ -83,10 +83,19 @@ def test_robot_files(tmp_path):
     proc = cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--mode", "relative",
                "--pc-ip", "10.1.1.5")
     assert proc.returncode == 0, proc.stderr
-    assert "RSI_ON(#RELATIVE)" in (tmp_path / "pegtube_rsi.src").read_text()
+    assert "RSI_ON(#RELATIVE, #IPO)" in (tmp_path / "pegtube_rsi.src").read_text()
     assert "<IP_NUMBER>10.1.1.5</IP_NUMBER>" in (tmp_path / "pegtube_rsi_ethernet.xml").read_text()
     proc = cli("robot-files", "--robot", "ur-rtde", "--out", str(tmp_path), "--watchdog", "0.2")
     assert proc.returncode == 0 and "while stale < 25:" in (tmp_path / "pegtube_servo.script").read_text()
+    # an e-Series at 500 Hz: servoj every 2 ms, the watchdog still 0.2 s (100 calls)
+    proc = cli("robot-files", "--robot", "ur-rtde", "--out", str(tmp_path), "--watchdog", "0.2",
+               "--frequency", "500")
+    script = (tmp_path / "pegtube_servo.script").read_text()
+    assert proc.returncode == 0 and "while stale < 100:" in script and "t=0.002" in script
+    proc = cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--period", "0.004")
+    assert proc.returncode == 0 and "#IPO_FAST" in (tmp_path / "pegtube_rsi.src").read_text()
+    one_line_error(cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--period", "0.01"),
+                   "an RSI context runs at 0.012 s")
 
 
 @pytest.mark.slow
@@ -112,3 +121,19 @@ def test_bad_ft_table_is_one_line(tmp_path):
     one_line_error(cli("insert", "--config", str(f), "--dry-run"), "kind='atl'")
     one_line_error(cli("check", "--robot", "kuka-rsi", "--host", "127.0.0.1", *PARTS, "--surface-z", "0",
                        "--ft", "netft", "--ft-rate", "-5"), "-5")
+
+
+@pytest.mark.parametrize("change,needle", [
+    (("peg_radius_mm = 9.42", "peg_radius_mm = 100000.0"),
+     "peg radius r = 100000 mm is outside what the cell"),
+    (("inner_radius_mm = 9.70\nouter_radius_mm = 12.65", "inner_radius_mm = 19.70\nouter_radius_mm = 22.65"),
+     "radial clearance R1 - r = 10.28 mm is outside"),
+    (("force_limit_n = 40.0", "force_limit_n = 1e6"), "force_limit_n=1000000.0 is out of range; allowed"),
+    (("force_limit_n = 40.0", "workspace_radius_mm = 1e6"), "workspace_radius_mm=1000000.0 is out of range"),
+])
+def test_absurd_parts_and_limits_are_refused_in_one_line(tmp_path, change, needle):
+    """A 100 m peg once ran and failed in the approach; a limit of 1e6 N was taken as given."""
+    f = tmp_path / "cell.toml"
+    f.write_text(CELL.format(surface="surface_z_mm = 0.0").replace(*change))
+    one_line_error(cli("insert", "--config", str(f), "--dry-run"), needle)
+    one_line_error(cli("check", "--config", str(f), "--dry-run"), needle)

@@ -423,11 +423,61 @@ def test_absolute_corrections_to_rsipi_in_relative_mode_are_stopped(tmp_path):
     assert z < 6.0, report  # stopped after a few cycles, not at +177 mm
 
 
-def test_shipped_krl_matches_the_correction_mode():
-    for mode, call in (("absolute", "RSI_ON(#ABSOLUTE)"), ("relative", "RSI_ON(#RELATIVE)")):
+def test_shipped_krl_matches_the_correction_mode_and_the_cycle():
+    for mode, call in (("absolute", "RSI_ON(#ABSOLUTE, #IPO)"), ("relative", "RSI_ON(#RELATIVE, #IPO)")):
         krl = krl_program(RsiConfig(mode=mode))
         assert call in krl and "RSI_MOVECORR()" in krl and "RSI_OFF()" in krl
         xml = rsi_ethernet_config(RsiConfig(mode=mode), "10.0.0.2")
         # a late answer must not be applied twice in relative mode: HOLDON 0 there, 1 in absolute
         assert f'RKorr.X" TYPE="DOUBLE" INDX="1" HOLDON="{1 if mode == "absolute" else 0}"' in xml
         assert "<IP_NUMBER>10.0.0.2</IP_NUMBER>" in xml and 'TAG="FTS.Fz"' in xml and "PosCorrMon.C" in xml
+
+
+def test_the_krl_runs_rsi_at_the_adapters_cycle():
+    """The KRL's RSI_ON cycle comes from the adapter's period_s: a 4 ms adapter gets IPO_FAST, and a
+    period RSI cannot run is refused in one line instead of a program at the wrong rate."""
+    krl = krl_program(RsiConfig(period_s=0.004))
+    assert "RSI_ON(#ABSOLUTE, #IPO_FAST)" in krl and "0.4 s at this cycle" in krl
+    assert "1.2 s at this cycle" in krl_program(RsiConfig(period_s=0.012))
+    with pytest.raises(pt.PegtubeError, match=r"period_s=0.008: an RSI context runs at 0.012 s"):
+        krl_program(RsiConfig(period_s=0.008))
+
+
+class LateDuringTheRotation:
+    """pegtube's loop late on purpose: every answer of the rotation goes out 1.5 periods late (a
+    stalled PC), until the controller's <Delay> count makes the link stop."""
+
+    def __init__(self, robot, cell):
+        self.robot, self.cell, self.late = robot, cell, 0
+
+    def __getattr__(self, name):
+        return getattr(self.robot, name)
+
+    def cycle(self):
+        if self.cell.in_contact() and self.late < 40:
+            self.late += 1
+            time.sleep(1.5 * self.robot.period_s)
+        self.robot.cycle()
+
+
+@pytest.mark.slow
+def test_after_the_delay_limit_the_peg_is_still_backed_off_the_part():
+    """The <Delay> limit once raised in every later cycle too, so the retract never ran and the peg
+    was left on the surface (once pressing it at 5 N). It raises once now; the controller, on its own
+    clock with its Timeout of 100 late answers, keeps being answered while the peg backs off."""
+    cell = SimCell(PEG, TUBE, (-7.53, -7.2, 3.0), CellConfig(), seed=3)
+    robot = RsiRobot(lo(delay_stop=5))
+    slow = LateDuringTheRotation(robot, cell)
+    ctrl = InsertionController(slow, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+    ctrl.prepare()  # before the controller's clock starts
+    peer = RsiControllerEmulator(cell, robot.address, VERTICAL, realtime=True).start()  # RSI_ON
+    try:
+        with robot:
+            robot.connect()
+            res = ctrl.run()
+    finally:
+        peer.stop()
+    assert not res.success and res.fault == "robot-error" and "late or rejected answers" in res.outcome
+    assert res.phases[-1].name == "retract" and not any("retract stopped" in line for line in res.log)
+    assert peer.error is None and 5 <= peer.delay < peer.timeout_packets  # RSI never broke off
+    assert cell.tcp_in_tube_mm()[2] > 2.0 and not cell.in_contact()  # lifted off the tube

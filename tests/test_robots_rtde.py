@@ -280,6 +280,17 @@ def test_urscript_waits_for_the_first_set_point_and_has_a_documented_watchdog():
     assert "waited > 2500" in s and "no set-point within 20 s" in s
     assert "while stale < 12:" in s and "stopl(0.5)" in s
     assert "get_actual_joint_positions()" in s  # IK near the actual joints: starts from the actual pose
+    # the waits count seconds on every controller generation: sync() is one controller cycle, 8 ms
+    # on a CB3 and 2 ms on an e-Series (where 3750 of them would have waited 7.5 s, not 30)
+    assert "sync()" not in s and "sleep(0.008)" in s
+
+
+def test_urscript_times_hold_on_an_e_series_cycle():
+    s = urscript(start_timeout_s=30.0, watchdog_s=0.1, servo_time_s=0.002)
+    assert "waited > 3750" in s and "sleep(0.008)" in s  # 3750 x 8 ms = 30 s, whatever the cycle
+    assert "while stale < 50:" in s and "t=0.002" in s  # 50 servoj calls of 2 ms = 0.1 s
+    with pytest.raises(pt.PegtubeError, match=r"servo_time_s=0\.003: a whole number of 2 ms"):
+        urscript(servo_time_s=0.003)
 
 
 def test_unreachable_controller():

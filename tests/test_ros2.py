@@ -89,7 +89,7 @@ def episode_through_ros2(*node_args):
     """A Fig. 5 episode through the ROS 2 link against a cell node started with ``node_args``."""
     node = cell_node(*node_args)
     try:
-        with Ros2Robot(CFG) as robot:
+        with Ros2Robot(CFG, simulated_time=True) as robot:  # a lock-step peer: it waits for the targets
             return InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
     finally:
         node.close()
@@ -291,6 +291,11 @@ def test_the_action_inserts_with_feedback_and_says_why_a_goal_is_bad():
         assert res.status == GoalStatus.STATUS_ABORTED and not res.result.success
         assert "goal: [search]" in res.result.outcome
         assert "tilt_deg='7.5' is not a number" in res.result.outcome
+        loose = client.send(GOAL_TOML + "[search.safety]\nforce_limit_n = 80\n")  # the node's is 40
+        res = client.spin_until(loose.get_result_async(), 60)
+        assert res.status == GoalStatus.STATUS_ABORTED and not res.result.success
+        assert "loosens the cell's limits: force_limit_n = 80" in res.result.outcome
+        assert "\n" not in res.result.outcome
         handle = client.send(GOAL_TOML)
         res = client.spin_until(handle.get_result_async(), 180)
     finally:
@@ -354,3 +359,24 @@ def test_a_cell_file_with_kind_ros2_dry_runs_from_the_cli(tmp_path):
     )
     assert proc.returncode == 2 and "three different topics" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_goal_may_tighten_the_cells_limits_never_loosen_them():
+    """Anyone on the domain may send a goal; its [search.safety] is held to the node's limits."""
+    from pegtube.control import SafetyConfig
+    from pegtube.robots.ros2_action import cell_from_goal
+
+    node = SafetyConfig(force_limit_n=40.0, workspace_radius_mm=30.0)
+    loose = GOAL_TOML + ("[search.safety]\nforce_limit_n = 1e6\nmax_wrench_age_s = 100\n"
+                         "require_sensor_noise = false\nworkspace_radius_mm = 1e6\n")
+    with pytest.raises(pt.PegtubeError, match=r"force_limit_n=1000000.0 is out of range; allowed: .* <= 200"):
+        cell_from_goal(loose, CFG, node)
+    with pytest.raises(pt.PegtubeError,
+                       match=r"loosens the cell's limits: force_limit_n = 60 \(the cell's: 40"):
+        cell_from_goal(GOAL_TOML + "[search.safety]\nforce_limit_n = 60\n", CFG, node)
+    with pytest.raises(pt.PegtubeError, match="require_sensor_noise = false"):
+        cell_from_goal(GOAL_TOML + "[search.safety]\nrequire_sensor_noise = false\n", CFG, node)
+    tight = cell_from_goal(GOAL_TOML + "[search.safety]\nforce_limit_n = 30\njam_force_n = 20\n", CFG, node)
+    assert tight.insertion.safety.force_limit_n == 30.0 and tight.insertion.safety.workspace_radius_mm == 30.0
+    plain = cell_from_goal(GOAL_TOML, CFG, node)  # no [search.safety]: the node's limits
+    assert plain.insertion.safety == node

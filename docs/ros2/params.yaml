@@ -1,5 +1,6 @@
 # Parameters of the pegtube action node: pegtube ros2-serve --params-file docs/ros2/params.yaml
-# Every field of pegtube.robots.ros2.Ros2Config (lengths mm, angles deg, times s).
+# Every field of pegtube.robots.ros2.Ros2Config (lengths mm, angles deg, times s), and the cell's
+# safety limits (every field of pegtube.control.SafetyConfig): a goal may only tighten these.
 pegtube:
   ros__parameters:
     action_name: insert
@@ -19,3 +20,10 @@ pegtube:
     max_speed_mm_s: 50.0
     max_tilt_deg: 20.0
     workspace_mm: 60.0
+    discovery_settle_s: 1.0                # publishers are counted this long after the first pose
+    safety:                                # the cell's limits (pegtube.control.SafetyConfig)
+      force_limit_n: 40.0
+      jam_force_n: 25.0
+      max_wrench_age_s: 0.05
+      require_sensor_noise: true
+      workspace_radius_mm: 30.0

@@ -32,7 +32,7 @@ from pegtube.errors import PegtubeError
 _BOOL = {"True": True, "False": False, "true": True, "false": False}
 _BOOL_COLUMNS = {"ideal", "success", "reported_success", "truly_inserted", "false_success",
                  "entered_without_touching"}
-_INT_COLUMNS = {"trial", "seed", "searches"}
+_INT_COLUMNS = {"trial", "seed", "searches", "loop_late_cycles"}
 _TEXT_COLUMNS = {"strategy", "fault", "method", "outcome", "fault_kind"}
 
 
@@ -97,6 +97,7 @@ class ResultStore:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.problems: list[str] = []
+        self.columns: list[str] = list(COLUMNS)  # of this file (fewer for one an older pegtube began)
 
     # --- writing ---------------------------------------------------------------------------------
     def check(self, spec: CampaignSpec, resume: bool) -> None:
@@ -122,9 +123,10 @@ class ResultStore:
                 header = next(csv.reader(fh), [])
         except (OSError, UnicodeDecodeError, csv.Error) as exc:
             raise PegtubeError(f"{self.path} cannot be read as a results file ({exc})") from None
-        if header != COLUMNS:
+        if header != COLUMNS and not (header and set(header) <= set(COLUMNS)):
             raise PegtubeError(f"{self.path} line 1: its columns differ from this pegtube's; "
                                "start a new results file to continue with this version")
+        self.columns = header  # a file from an older pegtube goes on with its own columns
 
     @contextmanager
     def locked(self) -> Iterator[None]:
@@ -172,7 +174,7 @@ class ResultStore:
     def append(self, row: dict[str, Any]) -> None:
         """Write one row and force it to disk (a one-line error if the disk refuses)."""
         buf = io.StringIO()
-        csv.writer(buf).writerow([_fmt(c, row.get(c, "")) for c in COLUMNS])
+        csv.writer(buf).writerow([_fmt(c, row.get(c, "")) for c in self.columns])
         try:
             with open(self.path, "a", newline="") as fh:
                 fh.write(buf.getvalue())

@@ -17,6 +17,9 @@ RESULT_COLUMNS = [
     "robot_time_s", "peak_force_n", "peak_true_force_n", "path_length_mm", "searches",
     "hole_direction_deg", "true_hole_direction_deg", "direction_error_deg", "final_radial_error_mm",
     "entered_without_touching", "search_time_s", "insert_time_s", "wall_s",
+    # the loop's largest gap between commands and how many exceeded 2 periods, on this PC's clock
+    # (a simulated cell waits for the controller: this is the computer's time per cycle)
+    "loop_max_gap_s", "loop_late_cycles",
 ]
 SPEC_COLUMNS = ["trial", "strategy", "fault", "seed", "peg_radius_mm", "inner_radius_mm",
                 "outer_radius_mm", "tube_height_mm", "tilt_deg", "offset_x_mm", "offset_y_mm", "ideal",
@@ -84,5 +87,7 @@ def run_trial(t: TrialSpec) -> dict[str, Any]:
         "search_time_s": sum(phases.get(p, 0.0) for p in _SEARCH_PHASES),
         "insert_time_s": phases.get("insert", 0.0),
         "wall_s": time.perf_counter() - t0,
+        "loop_max_gap_s": res.loop.get("max_gap_s", math.nan),
+        "loop_late_cycles": int(res.loop.get("late_cycles", 0)),
     })
     return row

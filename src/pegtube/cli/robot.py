@@ -91,6 +91,10 @@ def register(sub: Any) -> None:
                     help="UR: how long the script waits for pegtube's first set-point [s]")
     rf.add_argument("--watchdog", type=positive, default=0.1,
                     help="UR: the script stops the arm after this long without a new set-point [s]")
+    rf.add_argument("--frequency", type=positive, default=125.0,
+                    help="UR: the RTDE rate pegtube runs at [Hz] (servoj's time is its period)")
+    rf.add_argument("--period", type=positive, default=0.012,
+                    help="RSI: the sensor cycle [s]: 0.012 (#IPO) or 0.004 (#IPO_FAST)")
     rf.set_defaults(func=cmd_robot_files)
 
     rs = sub.add_parser(
@@ -172,6 +176,34 @@ def cell_from_args(args: argparse.Namespace) -> Any:
     return cell_from_mapping(data, "flags")
 
 
+def say(args: argparse.Namespace, msg: str) -> None:
+    """A progress line on stdout (none with --json, whose stdout is the record)."""
+    if not getattr(args, "json", False):
+        print(f"pegtube: {msg}", flush=True)
+
+
+def prepare_link(cell: Any, args: argparse.Namespace) -> None:
+    """Load everything the episode runs before the link connects (a robot on its own clock is
+    answered every cycle from then on); a lock-step dry run's clock waits, nothing to prepare."""
+    if args.dry_run and cell.ft is None:
+        return
+    from pegtube.control.warmup import prepare
+
+    say(args, "loading the numeric kernels and the off-loop worker before connecting")
+    rep = prepare(cell.peg, cell.tube, cell.insertion)
+    say(args, rep.describe())
+
+
+def describe_link(cell: Any) -> str:
+    """Where the link listens or connects, in words."""
+    r = cell.robot
+    if cell.kind == "kuka-rsi":
+        return f"waiting for RSI packets on {r.bind_host}:{r.bind_port}: start the KRL program now"
+    if cell.kind == "ur-rtde":
+        return f"RTDE at {r.host}:{r.port}"
+    return f"ROS 2 topics {r.pose_topic}, {r.wrench_topic} -> {r.target_topic}"
+
+
 def cmd_insert(args: argparse.Namespace) -> int:
     from pegtube.control import InsertionController, RobotError
     from pegtube.robots.cellfile import open_robot
@@ -183,6 +215,9 @@ def cmd_insert(args: argparse.Namespace) -> int:
         from pegtube.cli._common import require_mujoco
 
         require_mujoco()
+    prepare_link(cell, args)
+    where = "dry run: on 127.0.0.1 against the simulated cell" if args.dry_run else describe_link(cell)
+    say(args, f"connecting to the {cell.kind} link ({where})")
     try:
         with open_robot(cell, dry_run=args.dry_run, dry_run_offset_mm=tuple(args.dry_run_offset),
                         seed=args.seed) as robot:
@@ -226,6 +261,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         from pegtube.cli._common import require_mujoco
 
         require_mujoco()
+    prepare_link(cell, args)
     try:
         with open_robot(cell, dry_run=args.dry_run, dry_run_offset_mm=tuple(args.dry_run_offset),
                         seed=args.seed) as robot:
@@ -245,11 +281,13 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_robot_files(args: argparse.Namespace) -> int:
     from pegtube.robots.kuka_rsi import RsiConfig
-    from pegtube.robots.robot_files import write_robot_files
+    from pegtube.robots.robot_files import servo_time_for, write_robot_files
 
-    rsi = RsiConfig(bind_host=args.pc_ip, bind_port=args.port, mode=args.mode, sentype=args.sentype)
+    rsi = RsiConfig(bind_host=args.pc_ip, bind_port=args.port, mode=args.mode, sentype=args.sentype,
+                    period_s=args.period)
     for path in write_robot_files(args.robot, args.out, rsi=rsi, pc_ip=args.pc_ip,
-                                  start_timeout_s=args.start_timeout, watchdog_s=args.watchdog):
+                                  start_timeout_s=args.start_timeout, watchdog_s=args.watchdog,
+                                  servo_time_s=servo_time_for(args.frequency)):
         print(f"written {path}")
     return 0
 

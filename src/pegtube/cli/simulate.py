@@ -68,6 +68,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from pegtube.geometry.parts import check_fit, check_tilt
 
     peg, tube = parts(args)
+    from pegtube.geometry.parts import check_cell_parts
+
+    check_cell_parts(peg, tube)
     check_fit(peg, tube)
     check_tilt(args.tilt)
     if not 0.0 < args.tilt:

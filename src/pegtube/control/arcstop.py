@@ -8,31 +8,21 @@ confident, tight and agree (:meth:`ArcStop.offer`); the second one is the search
 Where the fit runs depends on the robot's clock. A simulated robot (``simulated_time`` True:
 the cell waits for the controller) fits at the checkpoint itself, so an episode is the same on
 every machine. A real robot must be commanded every cycle: a fit of 0.1 s in the control loop
-would miss eight cycles of an 83 Hz link (in a thread, it holds the interpreter lock: the loop
-was measured up to 36 ms late), so the fit runs in a separate process (``_arcworker``) while the
-rotation goes on, and its answer counts when it arrives; a fit still running when the turn ends
-is dropped and the whole turn is localized.
+would miss eight cycles of an 83 Hz link, so the fit runs in the off-loop worker process
+(:mod:`pegtube.control.offloop`) while the rotation goes on, and its answer counts when it
+arrives; a fit still running when the turn ends is dropped and the whole turn is localized.
 """
 
 from __future__ import annotations
 
-import atexit
-import contextlib
 import functools
 import math
-import os
-import pickle
-import subprocess
-import sys
-import threading
-from collections import deque
-from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
+from pegtube.control import offloop
 from pegtube.control.config import (
     ARC_CHECK_STEP_DEG,
     ARC_FIRST_CHECK_DEG,
@@ -48,87 +38,6 @@ def fit_arc(alpha_deg: np.ndarray, depth_mm: np.ndarray, *, peg: Peg, tube: Tube
     """The fit of one arc (a top-level function: it runs in a worker process on a real robot)."""
     return locate_arc(alpha_deg, depth_mm, peg, tube, tilt_deg, fit_tube_tilt=fit_tube_tilt,
                       max_offset_mm=max_offset_mm)
-
-
-class _Worker:
-    """One ``pegtube.control._arcworker`` subprocess; jobs are answered in order."""
-
-    def __init__(self) -> None:
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-        self._proc = subprocess.Popen([sys.executable, "-m", "pegtube.control._arcworker"],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
-        self._pending: deque[Future[Any]] = deque()
-        self._lock = threading.Lock()
-        self.ready = threading.Event()
-        self.answered = 0
-        threading.Thread(target=self._read, name="pegtube-arc-worker", daemon=True).start()
-        atexit.register(self.close)
-
-    def _read(self) -> None:
-        out = self._proc.stdout
-        assert out is not None
-        try:
-            while True:
-                kind, value = pickle.load(out)
-                if kind == "ready":
-                    self.ready.set()
-                    continue
-                with self._lock:
-                    fut = self._pending.popleft()
-                    self.answered += 1
-                if kind == "ok":
-                    fut.set_result(value)
-                else:
-                    fut.set_exception(RuntimeError(f"the arc-fit worker failed: {value}"))
-        except Exception:  # the worker exited (EOF) or the stream broke: fail what is pending
-            with self._lock:
-                pending, self._pending = list(self._pending), deque()
-            for fut in pending:
-                if not fut.done():
-                    fut.set_exception(RuntimeError("the arc-fit worker process ended"))
-
-    def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
-        fut: Future[Any] = Future()
-        with self._lock:
-            if self._proc.poll() is not None:
-                fut.set_exception(RuntimeError("the arc-fit worker process ended"))
-                return fut
-            self._pending.append(fut)
-            stdin = self._proc.stdin
-            assert stdin is not None
-            try:
-                pickle.dump((fn, args, kwargs), stdin)
-                stdin.flush()
-            except OSError as exc:
-                self._pending.pop()
-                fut.set_exception(RuntimeError(f"the arc-fit worker does not take jobs: {exc}"))
-        return fut
-
-    def close(self) -> None:
-        if self._proc.stdin is not None and not self._proc.stdin.closed:
-            with contextlib.suppress(OSError):
-                self._proc.stdin.close()
-        try:
-            self._proc.wait(timeout=2.0)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
-            self._proc.wait(timeout=2.0)
-        if self._proc.stdout is not None:
-            self._proc.stdout.close()
-
-
-@functools.lru_cache(maxsize=1)
-def _worker() -> _Worker | None:
-    """The worker, started on first use; None if it cannot be started (then every turn is whole)."""
-    try:
-        return _Worker()
-    except OSError:
-        return None
-
-
-def prestart_worker() -> None:
-    """Start the worker process now (a real robot's episode calls it before its first command)."""
-    _worker()
 
 
 @dataclass
@@ -154,10 +63,9 @@ class ArcStop:
     start_azimuth_deg: float = 0.0
 
     def start(self, azimuth_deg: float = 0.0) -> None:
-        """Before the rotation (which turns from ``azimuth_deg`` with growing azimuth): on a real
-        robot, start the worker (its imports take a second)."""
+        """Before the rotation (which turns from ``azimuth_deg`` with growing azimuth)."""
         self.start_azimuth_deg = azimuth_deg
-        if self.asynchronous and _worker() is None:  # no worker process: no early stop, the whole turn
+        if self.asynchronous and offloop.worker() is None:  # no worker process: the whole turn
             self.asynchronous, self._next_deg = False, math.inf
 
     def poll(self, turned_deg: float, alpha_deg: list[float], depth_mm: list[float]) -> bool:
@@ -178,8 +86,8 @@ class ArcStop:
         self._next_deg = turned_deg + ARC_CHECK_STEP_DEG
         a, d = np.asarray(alpha_deg, float), np.asarray(depth_mm, float)
         if self.asynchronous:
-            w = _worker()
-            if w is None or not w.ready.is_set():  # still importing: this checkpoint is skipped
+            w = offloop.worker()
+            if w is None or not w.ready.is_set():  # still loading: this checkpoint is skipped
                 return False
             self._pending, self._pending_deg = w.submit(self.fit, a, d), turned_deg
             return False

@@ -35,11 +35,14 @@ class Tare:
         bias: median filtered wrench (Fx, Fy, Fz [N], Tx, Ty, Tz [N m]), shape (6,).
         noise: standard deviation of the raw wrench per channel, outliers left out, shape (6,).
         samples: number of samples averaged.
+        readings_vary: whether the device's own readings (its counts, before any rotation)
+            changed at all during the tare: what tells a live sensor from a frozen one.
     """
 
     bias: np.ndarray
     noise: np.ndarray
     samples: int
+    readings_vary: bool = True
 
     @property
     def force_noise_n(self) -> float:
@@ -48,15 +51,21 @@ class Tare:
 
     def to_dict(self) -> dict[str, Any]:
         return {"bias": [float(v) for v in self.bias], "noise": [float(v) for v in self.noise],
-                "samples": self.samples, "force_noise_n": self.force_noise_n}
+                "samples": self.samples, "force_noise_n": self.force_noise_n,
+                "readings_vary": self.readings_vary}
 
 
-def tare_from_samples(raw: np.ndarray, filtered: np.ndarray, safety: SafetyConfig) -> Tare:
+def tare_from_samples(raw: np.ndarray, filtered: np.ndarray, safety: SafetyConfig,
+                      device: list[tuple[float, ...]] | None = None) -> Tare:
     """Average free-air readings into a :class:`Tare`, refusing a sensor that cannot be live.
 
     Args:
-        raw, filtered: readings, shape (n, 6).
+        raw, filtered: readings in the base frame, shape (n, 6).
         safety: ``require_sensor_noise``, ``max_noise_n`` and ``max_bias_n``.
+        device: the same readings as the device sent them (:meth:`Wrench.device_reading`), if
+            known: whether they change is judged on these. A box repeating its counts reads, once
+            rotated into the base frame by a pose that moves by micrometres, as values that differ
+            by 1e-6 N: rounding, not noise.
 
     Raises:
         Abort: (sensor fault) on non-finite readings, no noise at all where noise is required,
@@ -76,11 +85,13 @@ def tare_from_samples(raw: np.ndarray, filtered: np.ndarray, safety: SafetyConfi
     spread = np.ptp(raw, axis=0)
     near = np.abs(raw - med) <= np.maximum(6.0 * mad, 0.5 * spread + 1e-12)[None, :]
     noise = np.array([raw[near[:, c], c].std() for c in range(6)])
-    if safety.require_sensor_noise and float(np.max(spread)) == 0.0:
+    vary = len(set(device)) > 1 if device is not None else float(np.max(spread)) > 0.0
+    if safety.require_sensor_noise and not vary:
         raise Abort(f"the F/T sensor shows no noise at all in {raw.shape[0]} free-air readings "
-                    f"(all exactly {np.array2string(raw[0, :3], precision=4)} N): a live strain-gauge "
-                    "sensor always does; it is frozen, disconnected or zero-filled (a noiseless "
-                    "simulated sensor needs safety.require_sensor_noise = false)", FaultKind.SENSOR)
+                    f"(the device sent the same reading every time: {_first3(device, raw)}): a live "
+                    "strain-gauge sensor always varies; it is frozen, disconnected or zero-filled (a "
+                    "noiseless simulated sensor needs safety.require_sensor_noise = false)",
+                    FaultKind.SENSOR)
     if float(np.max(noise[:3])) > safety.max_noise_n:
         raise Abort(f"the F/T noise in free air is {np.max(noise[:3]):.2f} N (1 sigma; allowed "
                     f"{safety.max_noise_n:g} N): a wrong scaling (counts per unit), a broken gauge, "
@@ -89,7 +100,12 @@ def tare_from_samples(raw: np.ndarray, filtered: np.ndarray, safety: SafetyConfi
     if fb > safety.max_bias_n:
         raise Abort(f"the F/T bias in free air is {fb:.1f} N (allowed {safety.max_bias_n:g} N): the "
                     "sensor is overloaded, broken or reports in other units", FaultKind.SENSOR)
-    return Tare(bias, noise, raw.shape[0])
+    return Tare(bias, noise, raw.shape[0], vary)
+
+
+def _first3(device: list[tuple[float, ...]] | None, raw: np.ndarray) -> str:
+    v = device[0][:3] if device else tuple(raw[0, :3])
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,40 @@ def _nonneg(name: str, v: object) -> float:
     return check_number(name, v, lo=0.0)
 
 
+#: every number of :class:`SafetyConfig`: (lowest, highest, integer, which way is tighter). The
+#: ranges refuse what protects nothing: a force limit above 200 N (the procedure pushes with
+#: 2-16 N; a wrist F/T of this class reads a few hundred N), a sensor sample older than 0.5 s,
+#: a workspace wider than 200 mm around the start (the search moves a few peg radii), a contact
+#: stiffness below 10 N/mm (it would allow fast approaches on any real arm). Limits in a cell file
+#: must lie inside them; a ROS 2 goal may only tighten the cell's (:meth:`SafetyConfig.loosened_by`).
+SAFETY_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    "force_limit_n": (0.0, 200.0, False, "lower"),
+    "jam_force_n": (0.0, 200.0, False, "lower"),
+    "budget_margin": (0.0, 1.0, False, "lower"),
+    "contact_stiffness_n_per_mm": (10.0, 20000.0, False, "higher"),
+    "sensor_delay_s": (0.0, 0.2, False, "higher"),
+    "spike_jump_n": (0.0, 100.0, False, "lower"),
+    "max_wrench_age_s": (0.0, 0.5, False, "lower"),
+    "frozen_samples": (2, 50, True, "lower"),
+    "max_bias_n": (0.0, 500.0, False, "lower"),
+    "max_noise_n": (0.0, 10.0, False, "lower"),
+    "track_tol_mm": (0.0, 5.0, False, "lower"),
+    "track_tol_deg": (0.0, 5.0, False, "lower"),
+    "track_cycles": (2, 50, True, "lower"),
+    "track_lag_cycles": (0, 50, True, "lower"),
+    "workspace_radius_mm": (0.0, 200.0, False, "lower"),
+    "workspace_below_mm": (0.0, 50.0, False, "lower"),
+    "workspace_above_mm": (0.0, 500.0, False, "lower"),
+    "max_tilt_deg": (0.0, 45.0, False, "lower"),
+    "max_speed_mm_s": (0.0, 250.0, False, "lower"),
+    "max_turn_deg_s": (0.0, 360.0, False, "lower"),
+    "clock_stall_cycles": (2, 100, True, "lower"),
+    "timeout_factor": (1.0, 20.0, False, "lower"),
+    "episode_wall_timeout_s": (0.0, 3600.0, False, "lower"),
+}
+_ZERO_OK = {"budget_margin", "sensor_delay_s"}  # 0 is a valid setting of these
+
+
 @dataclass(frozen=True)
 class SafetyConfig:
     """Limits and sensor-health checks that run under every phase (see docs/safety.md).
@@ -112,22 +146,36 @@ class SafetyConfig:
     episode_wall_timeout_s: float = 600.0
 
     def __post_init__(self) -> None:
-        for name in ("force_limit_n", "jam_force_n", "contact_stiffness_n_per_mm", "spike_jump_n",
-                     "max_wrench_age_s", "max_bias_n", "max_noise_n", "track_tol_mm", "track_tol_deg",
-                     "workspace_radius_mm", "workspace_below_mm", "workspace_above_mm",
-                     "max_speed_mm_s", "max_turn_deg_s", "episode_wall_timeout_s"):
-            _pos(name, getattr(self, name))
-        check_number("budget_margin", self.budget_margin, lo=0.0, hi=1.0)
-        _nonneg("sensor_delay_s", self.sensor_delay_s)
+        for name, (lo, hi, integer, _) in SAFETY_RANGES.items():
+            check_number(name, getattr(self, name), lo=lo, hi=hi, lo_open=lo == 0.0 and not integer
+                         and name not in _ZERO_OK, integer=integer)
         check_number("max_tilt_deg", self.max_tilt_deg, lo=0.0, hi=45.0, lo_open=True, hi_open=True)
-        check_number("timeout_factor", self.timeout_factor, lo=1.0)
-        for name in ("frozen_samples", "track_cycles", "clock_stall_cycles"):
-            check_number(name, getattr(self, name), lo=2, hi=1000, integer=True)
-        check_number("track_lag_cycles", self.track_lag_cycles, lo=0, hi=100, integer=True)
         check_bool("require_sensor_noise", self.require_sensor_noise)
         if self.jam_force_n > self.force_limit_n:
             raise PegtubeError(f"jam_force_n={self.jam_force_n:g} must not exceed "
                                f"force_limit_n={self.force_limit_n:g}")
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any], where: str = "safety") -> SafetyConfig:
+        """Build from a dict (a TOML table); unknown keys are errors."""
+        return _from_mapping(cls, data, where)
+
+    def loosened_by(self, other: SafetyConfig) -> list[str]:
+        """The settings in which ``other`` is less safe than this one, in words (empty: none).
+
+        Each setting has a direction that makes it tighter (:data:`SAFETY_RANGES`): a lower
+        force limit, a shorter sensor age, a smaller workspace, a stiffer assumed contact (a
+        slower allowed approach), the live-sensor check on rather than off.
+        """
+        out = []
+        for name, (_, _, _, tighter) in SAFETY_RANGES.items():
+            mine, theirs = getattr(self, name), getattr(other, name)
+            if (tighter == "lower" and theirs > mine) or (tighter == "higher" and theirs < mine):
+                out.append(f"{name} = {theirs:g} (the cell's: {mine:g}; a goal may only make it "
+                           f"{tighter})")
+        if self.require_sensor_noise and not other.require_sensor_noise:
+            out.append("require_sensor_noise = false (the cell's: true)")
+        return out
 
 
 @dataclass(frozen=True)

@@ -21,13 +21,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from pegtube.control.arcstop import prestart_worker
 from pegtube.control.calibration import GravityModel
 from pegtube.control.config import InsertionConfig
 from pegtube.control.motion import MotionLayer, Phase
 from pegtube.control.outcome import Abort, EpisodeResult, FaultKind
 from pegtube.control.robot import Robot, ToolPose
 from pegtube.control.strategies import DepthStrategy, SearchStrategy
+from pegtube.control.warmup import Prepared, prepare, prepare_process
 from pegtube.geometry import Peg, Tube
 
 
@@ -65,10 +65,22 @@ class InsertionController:
         self.motion.known_hole_xy_mm = xy
 
     # --- episodes -----------------------------------------------------------------------------
+    def prepare(self) -> Prepared | None:
+        """Load what an episode on these parts runs (:func:`pegtube.control.warmup.prepare`),
+        unless the robot's clock waits for us; call it before the link connects. The episodes
+        themselves do only the part that does not depend on the parts (which pegtube's links have
+        done before connecting): nothing of seconds runs once a controller is answered."""
+        if self.motion.in_place:
+            return None
+        return prepare(self.peg, self.tube, self.cfg)
+
+    def _prepared_process(self) -> None:
+        if not self.motion.in_place:
+            prepare_process()
+
     def run(self) -> EpisodeResult:
         """One peg: search (unless a hole is remembered), insert and prove it."""
-        if self.cfg.rotation_stop == "confident" and not getattr(self.robot, "simulated_time", False):
-            prestart_worker()  # its process starts now, before the first command, not in the loop
+        self._prepared_process()
 
         def body(m: MotionLayer) -> str:
             m.begin(Phase.TARE)
@@ -87,6 +99,8 @@ class InsertionController:
         For calibration and for comparing depth and force signals (the paper's Fig. 7).
         ``success`` is True when a full profile was recorded.
         """
+        self._prepared_process()
+
         def body(m: MotionLayer) -> str:
             m.begin(Phase.TARE)
             m.do_tare()
@@ -109,6 +123,7 @@ class InsertionController:
         tool must be clear of everything by ``approach_height_mm`` + r sin(tilt). The model is kept
         and used by later episodes (the tare before each descent then only removes drift).
         """
+        self._prepared_process()
         m = self.motion
         res = m.start_episode()
         try:
@@ -117,7 +132,7 @@ class InsertionController:
             m.begin(Phase.CALIBRATE)
             g = m.calibrate_gravity(tilt_deg if tilt_deg is not None else self.cfg.tilt_deg)
         finally:
-            m.end_phase()
+            m.end_episode()
             m.stop()
         res.success, res.outcome = True, "calibrated"
         return g
@@ -144,14 +159,16 @@ class InsertionController:
             if exc.retract:
                 m.retract()
         except Exception as exc:  # the robot link or a sensor raised: stop, back away, report
-            res.outcome = f"robot error in phase {m.phase.value}: {type(exc).__name__}: {exc}"
-            res.fault = FaultKind.ROBOT_ERROR.value
-            m.log(f"abort (robot-error): {exc}")
+            kind = FaultKind(getattr(exc, "fault", FaultKind.ROBOT_ERROR.value))
+            what = "sensor fault" if kind is FaultKind.SENSOR else "robot error"
+            res.outcome = f"{what} in phase {m.phase.value}: {type(exc).__name__}: {exc}"
+            res.fault = kind.value
+            m.log(f"abort ({kind.value}): {exc}")
             m.stop()
             if getattr(exc, "retract", True):
                 m.retract()
         finally:
-            m.end_phase()
+            m.end_episode()
             m.stop()
             t = m._robot_time() - getattr(m, "t_start_s", 0.0)
             res.robot_time_s = t if math.isfinite(t) else 0.0  # this episode's duration

@@ -28,12 +28,14 @@ from typing import Any
 
 import numpy as np
 
+from pegtube.control import offloop
 from pegtube.control.arcstop import ArcStop
 from pegtube.control.calibration import GravityModel, Tare, tare_from_samples
 from pegtube.control.config import InsertionConfig
 from pegtube.control.force import Admittance
 from pegtube.control.outcome import Abort, EpisodeResult, FaultKind, PhaseRecord
-from pegtube.control.robot import Robot, ToolPose, rot_from_tool, tool_axis
+from pegtube.control.realtime import LoopTimer
+from pegtube.control.robot import Robot, ToolPose, rot_from_tool, tool_axis, waits_for_controller
 from pegtube.control.safety import (
     ClockMonitor,
     CommandLimits,
@@ -86,8 +88,8 @@ PROVE_FROM_DEPTH_MM = 3.0
 #: 1 in 200; 0.6 s inserted it)
 NEAR_AXIS_FRAC = 0.25
 NEAR_AXIS_STRAIGHTEN_S = 0.6
-# a tare spread below this is arithmetic, not a sensor's noise (real gauges resolve ~1e-3 N): the
-# frozen-sensor check needs noise to tell a live sensor from a frozen one
+#: a sensor that need not show noise (``require_sensor_noise = false``: a noiseless simulated one)
+#: arms the frozen-sensor check only if its tare spread exceeds this [N]: below it is arithmetic
 FROZEN_ARM_NOISE_N = 1e-4
 #: the advance moves fast toward a fitted hole position only on an estimate this confident: fast
 #: over the hole (a wrong estimate's path crossing it), the peg drops in and meets the far wall at
@@ -176,7 +178,9 @@ def contact_envelope(peg: Peg, tube: Tube, tilt_deg: float, prior_radius_mm: flo
 
     The descent is at a fixed azimuth and the prior is a disc about the axis, so one azimuth
     covers all. Starts from which the peg misses the tube (it would reach the table beside it)
-    give no contact height; they are not counted.
+    give no contact height; they are not counted. 5 ms for its 6816 starts (0.7 s the first
+    time in a process): too long for a control cycle, so it is cached (:func:`cached_envelope`)
+    and computed ahead or off the loop (:meth:`MotionLayer.envelope`).
     """
     floor = -drop_depth_mm - 0.5 - peg.radius_mm * math.sin(math.radians(tilt_deg))
     if tilt_deg <= 1e-9:
@@ -194,6 +198,18 @@ def contact_envelope(peg: Peg, tube: Tube, tilt_deg: float, prior_radius_mm: flo
     hi = float(d[touches].max()) if touches.any() else 0.0
     entry = bool(np.any(inside & (table | (d < floor))))
     return ContactEnvelope(lo, hi, entry, floor)
+
+
+_ENVELOPES: dict[tuple[Any, ...], ContactEnvelope] = {}
+
+
+def cached_envelope(peg: Peg, tube: Tube, tilt_deg: float, prior_radius_mm: float,
+                    drop_depth_mm: float) -> ContactEnvelope:
+    """:func:`contact_envelope`, computed once per process for each set of arguments."""
+    key = (peg, tube, tilt_deg, prior_radius_mm, drop_depth_mm)
+    if key not in _ENVELOPES:
+        _ENVELOPES[key] = contact_envelope(*key)
+    return _ENVELOPES[key]
 
 
 class MotionLayer:
@@ -231,19 +247,22 @@ class MotionLayer:
         self.tare: Tare | None = None
         self._tare_pose: ToolPose | None = None
         self.tube_axis_deg: tuple[float, float] = (0.0, 0.0)  # (tilt, azimuth) of the tube's axis
-        self._envelopes: dict[tuple[float, float], ContactEnvelope] = {}
+        #: the robot's clock waits for us (a simulator): long work is done in place, else off the loop
+        self.in_place = waits_for_controller(robot)
         #: how far from the hole's axis a search may start [mm]: the prior radius, or more for a
         #: strategy that searches on a pattern around the start (set per episode by the strategy)
         self.search_radius_mm: float | None = None
         self.entered_hole = False  # the last rotation ended with the peg in the hole
         self.res = EpisodeResult()
         self.phase = Phase.TARE
+        self.timer = LoopTimer(self.period_s)
 
     # --- episode bookkeeping -------------------------------------------------------------------
     def start_episode(self) -> EpisodeResult:
         """Fresh result, monitors and limits, from the pose the robot is at now."""
         s = self.cfg.safety
         self.res = EpisodeResult()
+        self.timer = LoopTimer(self.period_s).start()
         self.search_radius_mm = None
         self.trace: dict[str, list[float]] = {k: [] for k in TRACE_KEYS}
         self.res.trace = self.trace
@@ -252,7 +271,7 @@ class MotionLayer:
         self.tracking = TrackingMonitor(s.track_tol_mm, s.track_tol_deg, s.track_lag_cycles,
                                         s.track_cycles)
         self.frozen = FrozenDetector(s.frozen_samples)
-        self.frozen.armed = self.tare is not None and self.tare.force_noise_n > FROZEN_ARM_NOISE_N
+        self.frozen.armed = self.tare is not None and self._frozen_armed(self.tare)
         self.spikes = SpikeGuard(s.spike_jump_n)
         self._over = 0
         self._wall_deadline = time.monotonic() + s.episode_wall_timeout_s
@@ -285,6 +304,11 @@ class MotionLayer:
     def end_phase(self) -> None:
         if self.res.phases and math.isnan(self.res.phases[-1].end_s):
             self.res.phases[-1].end_s = self._robot_time()
+
+    def end_episode(self) -> None:
+        """Close the last phase and record how the loop kept time."""
+        self.end_phase()
+        self.res.loop = self.timer.stop().to_dict()
 
     def _robot_time(self) -> float:
         try:
@@ -327,7 +351,9 @@ class MotionLayer:
         self.robot.command(target)
         self.tracking.commanded(target)
         self._cmd = target
+        self.timer.tick()
         self.robot.cycle()
+        self.timer.tock()
 
     def _sense(self, check_force: bool = True) -> Reading | None:
         """Read and check one cycle; None when the wrench is stale (the caller holds)."""
@@ -403,21 +429,28 @@ class MotionLayer:
     def do_tare(self) -> Tare:
         """Hold still in free air and take the F/T bias and noise (the force limit is off meanwhile)."""
         n = max(8, round(self.cfg.tare_time_s / self.period_s))
-        raw, filt = [], []
+        raw, filt, device = [], [], []
         for _ in range(n):
             self._send(self._cmd)
             self._sense(check_force=False)
-            raw.append(self.robot.read_wrench(filtered=False).as_array())
+            w = self.robot.read_wrench(filtered=False)
+            raw.append(w.as_array())
+            device.append(w.device_reading())
             filt.append(self.robot.read_wrench(filtered=True).as_array())
-        tare = tare_from_samples(np.array(raw), np.array(filt), self.cfg.safety)
+        tare = tare_from_samples(np.array(raw), np.array(filt), self.cfg.safety, device)
         self.tare, self._tare_pose = tare, self._last
-        self.frozen.armed = tare.force_noise_n > FROZEN_ARM_NOISE_N
+        self.frozen.armed = self._frozen_armed(tare)
         self.spikes.reset(np.zeros(6))  # in free air, the tared reading is zero
         self.res.calibration["tare"] = tare.to_dict()
         self.log(f"tare: bias ({tare.bias[0]:.2f}, {tare.bias[1]:.2f}, {tare.bias[2]:.2f}) N, noise "
                  f"{tare.force_noise_n:.3f} N" + ("" if self.frozen.armed else
                                                    " (noiseless sensor: frozen-sensor check off)"))
         return tare
+
+    def _frozen_armed(self, tare: Tare) -> bool:
+        """The frozen-sensor check is on for every sensor that must show noise (the tare refused
+        one whose readings never changed), else only for one that showed some."""
+        return self.cfg.safety.require_sensor_noise or tare.force_noise_n > FROZEN_ARM_NOISE_N
 
     def calibrate_gravity(self, tilt_deg: float, azimuths_deg: tuple[float, ...] = (0, 90, 180, 270)
                           ) -> GravityModel:
@@ -445,12 +478,45 @@ class MotionLayer:
 
     # --- geometry ----------------------------------------------------------------------------------
     def envelope(self, tilt_deg: float) -> ContactEnvelope:
-        """:func:`contact_envelope` for this tilt (cached)."""
-        key = (round(tilt_deg, 9), round(self.prior_radius_mm(), 9))
-        if key not in self._envelopes:
-            self._envelopes[key] = contact_envelope(self.peg, self.tube, tilt_deg, key[1],
-                                                    self.cfg.drop_depth_mm)
-        return self._envelopes[key]
+        """:func:`contact_envelope` for this tilt and the prior now (cached; computed off the loop
+        while the robot holds, the first time, on a robot on its own clock)."""
+        key = (self.peg, self.tube, tilt_deg, round(self.prior_radius_mm(), 9), self.cfg.drop_depth_mm)
+        if self.in_place or key in _ENVELOPES:
+            return cached_envelope(*key)
+        env = self.compute(contact_envelope, *key, what="the contact envelope", contact=False)
+        _ENVELOPES[key] = env
+        return env
+
+    def compute(self, fn: Callable[..., Any], *args: Any, what: str, contact: bool,
+                timeout_s: float = 30.0, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)`` for the controller, without stalling the robot.
+
+        On a robot whose clock waits for us (a simulator) it runs in place. On any other, it runs
+        in the off-loop worker process (:mod:`pegtube.control.offloop`) while every cycle holds
+        the set-point, under the force loop if ``contact`` (the peg rests on the part), with all
+        the checks; the answer, or the exception ``fn`` raised, comes back when it is ready.
+
+        Raises:
+            Abort: (timeout) when no answer came within ``timeout_s`` of this PC's clock.
+        """
+        if self.in_place:
+            return fn(*args, **kwargs)
+        fut = offloop.submit(fn, *args, **kwargs)
+        t_end = time.monotonic() + timeout_s
+        adm = self._admittance(self.cfg.contact_force_n, 5.0)
+        p = self._cmd
+        z = p.z_mm
+        held = 0
+        while not fut.done():
+            if time.monotonic() > t_end:
+                fut.cancel()
+                raise Abort(f"timeout: {what} took longer than {timeout_s:g} s", FaultKind.TIMEOUT)
+            r = self.step(p.moved(z_mm=z))
+            held += 1
+            if contact:
+                z += adm.dz_mm(r.fz_guarded, self.period_s)
+        self.res.extra["held_cycles"] = self.res.extra.get("held_cycles", 0) + held
+        return fut.result()
 
     def prior_radius_mm(self) -> float:
         """How far from the hole's axis the peg may be now [mm].
@@ -1253,5 +1319,13 @@ class MotionLayer:
         self.tube_axis_deg = (tilt_deg, azimuth_deg % 360.0)
 
 
-__all__ = ["PHASE_IDS", "ContactEnvelope", "MotionLayer", "Phase", "Reading", "axis_angle_deg",
-           "contact_envelope"]
+__all__ = [
+    "PHASE_IDS",
+    "ContactEnvelope",
+    "MotionLayer",
+    "Phase",
+    "Reading",
+    "axis_angle_deg",
+    "cached_envelope",
+    "contact_envelope",
+]

@@ -67,7 +67,8 @@ class EpisodeResult:
     ``profile`` holds the rotation's samples: ``alpha_deg``, ``depth_mm`` (cap-centre height above
     the tube top, as the robot measured it), ``fz_raw_n``, ``fz_filtered_n``, ``time_s``.
     ``trace`` holds every cycle: ``time_s``, ``x_mm``, ``y_mm``, ``z_mm``, ``tilt_deg``,
-    ``fz_raw_n``, ``fz_filtered_n``, ``phase``.
+    ``fz_raw_n``, ``fz_filtered_n``, ``phase``. ``loop`` says how the control loop kept the
+    robot's cycle on this PC's clock (:class:`pegtube.control.realtime.LoopStats`).
     """
 
     success: bool = False
@@ -91,6 +92,7 @@ class EpisodeResult:
     profile: dict[str, list[float]] = field(default_factory=dict)
     trace: dict[str, list[float]] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    loop: dict[str, Any] = field(default_factory=dict)
 
     def phase_times_s(self) -> dict[str, float]:
         """Total robot time per phase name [s]."""

@@ -55,11 +55,20 @@ class Wrench:
             external sensor with its own stream, a ROS message stamp) sets it; a reading that
             arrives in the same packet as the pose is fresh (0). The controller holds still on a
             stale sample and stops on one older than its limit.
+        raw: the device's own reading, before any rotation, scaling or unit change (an RDT
+            box's integer counts; the numbers of an RSI packet or a ROS message as they came),
+            or None (then the force and torque are what the device gave). The frozen-sensor
+            check compares these: a frozen box repeats its counts, but its counts rotated into
+            the base frame by a pose that moves by micrometres differ in the last digits.
+        sequence: the device's sample number, when it has one: a reading with the same number
+            as the last is not a new sample.
     """
 
     force_n: tuple[float, float, float]
     torque_nm: tuple[float, float, float]
     age_s: float = 0.0
+    raw: tuple[float, ...] | None = None
+    sequence: int | None = None
 
     @property
     def fz_n(self) -> float:
@@ -70,21 +79,28 @@ class Wrench:
         return np.array([*self.force_n, *self.torque_nm], dtype=float)
 
     @classmethod
-    def from_array(cls, v: np.ndarray, age_s: float = 0.0) -> Wrench:
+    def from_array(cls, v: np.ndarray, age_s: float = 0.0, raw: tuple[float, ...] | None = None,
+                   sequence: int | None = None) -> Wrench:
         """From (Fx, Fy, Fz, Tx, Ty, Tz)."""
         return cls((float(v[0]), float(v[1]), float(v[2])), (float(v[3]), float(v[4]), float(v[5])),
-                   age_s)
+                   age_s, raw, sequence)
+
+    def device_reading(self) -> tuple[float, ...]:
+        """What the device sent: :attr:`raw` if known, else the force and torque."""
+        return self.raw if self.raw is not None else (*self.force_n, *self.torque_nm)
 
 
 class RobotError(RuntimeError):
     """A robot link or sensor failed (timeout, malformed or hostile data, a refused handshake).
 
     The controller turns it into a stop, a retract attempt (unless ``retract`` is False: a robot
-    that does not follow its commands gets no further ones) and a failed result; the CLI prints
-    it as one line.
+    that does not follow its commands gets no further ones) and a failed result of the fault
+    class ``fault`` (a :class:`pegtube.control.FaultKind` value: ``"robot-error"``, or
+    ``"sensor-fault"`` for a sensor); the CLI prints it as one line.
     """
 
     retract: bool = True
+    fault: str = "robot-error"
 
 
 @runtime_checkable
@@ -119,6 +135,14 @@ class Robot(Protocol):
     def stop(self) -> None:
         """Hold the current pose; no further motion until a new command."""
         ...
+
+
+def waits_for_controller(robot: object) -> bool:
+    """Whether the robot's clock waits for the controller (a simulated cell stepped by ``cycle``,
+    a lock-step dry-run peer: its ``simulated_time`` attribute is True), rather than running on
+    its own, as a real controller's does. Work between cycles costs such a robot no time, so the
+    controller does it in place; for any other robot it is done off the loop."""
+    return bool(getattr(robot, "simulated_time", False))
 
 
 def rot_from_tool(tilt_deg: float, azimuth_deg: float) -> np.ndarray:

@@ -165,28 +165,43 @@ class TrackingMonitor:
 
 
 class FrozenDetector:
-    """Counts bit-identical fresh F/T readings; ``samples`` in a row is a frozen sensor.
+    """Counts identical new F/T readings; ``samples`` in a row is a frozen sensor.
 
-    A stale sample that says it is stale (``age_s`` > 0) is not counted: it is the age check's
-    business. Armed only when the sensor showed noise at the tare.
+    What is compared is the device's own reading (:meth:`Wrench.device_reading`: an RDT box's
+    counts, before the rotation into the base frame, whose rounding would make a repeated reading
+    look new). A stale sample that says it is stale (``age_s`` > 0), or one with the same
+    ``sequence`` as the last, is not a new reading: it is the age check's business.
+
+    ``armed`` is set by the tare: always for a sensor that must show noise
+    (``SafetyConfig.require_sensor_noise``, the default: the tare refuses one whose raw readings
+    never change), else only if its readings changed during the tare (a noiseless simulated one).
     """
 
     def __init__(self, samples: int) -> None:
         self.samples = samples
         self.armed = False
         self._last: tuple[float, ...] | None = None
+        self._seq: int | None = None
         self._same = 1
+
+    def reset(self) -> None:
+        """Forget the last reading (a stream that restarted: new sequence numbers)."""
+        self._last, self._seq, self._same = None, None, 1
 
     def update(self, w: Wrench, period_s: float) -> None:
         if w.age_s > 0.5 * period_s:
             return
-        v = tuple(w.as_array().tolist())
+        if w.sequence is not None:
+            if w.sequence == self._seq:
+                return  # the same sample again, not a new identical one
+            self._seq = w.sequence
+        v = w.device_reading()
         if v == self._last:
             self._same += 1
             if self.armed and self._same >= self.samples:
                 raise Abort(f"the F/T sensor is frozen: {self._same} identical readings in a row "
-                            f"({', '.join(f'{x:.4f}' for x in v[:3])} N) from a sensor that showed "
-                            "noise at the tare", FaultKind.SENSOR)
+                            f"({', '.join(f'{x:g}' for x in v[:3])} as the device sent them) from a "
+                            "sensor that must show noise", FaultKind.SENSOR)
         else:
             self._same = 1
         self._last = v

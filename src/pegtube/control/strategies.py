@@ -128,7 +128,7 @@ class DepthStrategy(SearchStrategy):
             fit = functools.partial(fit_arc, peg=m.peg, tube=m.tube, tilt_deg=m.cfg.tilt_deg,
                                     fit_tube_tilt=False, max_offset_mm=bound)
             stop = ArcStop(fit, m.cfg.arc_stop_sigma_mm(m.tube.inner_radius_mm - m.peg.radius_mm),
-                           asynchronous=not getattr(m.robot, "simulated_time", False))
+                           asynchronous=not m.in_place)
         prof = m.rotate_record(stop)
         if m.entered_hole:
             return _entered(m)
@@ -139,9 +139,9 @@ class DepthStrategy(SearchStrategy):
         # which on the slope is a height error the rigid model lacks: a tube-tilt fit took it for
         # a 3 deg tilt and the insertion jammed. A chamfer guides the peg in without it.
         try:
-            est = stop.estimate if stop is not None and stop.estimate is not None else locate(
-                prof["alpha_deg"], prof["depth_mm"], m.peg, m.tube, m.cfg.tilt_deg, self.method,
-                fit_tube_tilt=tilt_fit, max_offset_mm=bound)
+            est = stop.estimate if stop is not None and stop.estimate is not None else m.compute(
+                locate, prof["alpha_deg"], prof["depth_mm"], m.peg, m.tube, m.cfg.tilt_deg, self.method,
+                fit_tube_tilt=tilt_fit, max_offset_mm=bound, what="the localization", contact=True)
         except PegtubeError as exc:  # a profile this peg on this tube cannot make
             raise Abort(f"the recorded profile does not fit the parts: {exc}",
                         FaultKind.BAD_CONTACT) from None
@@ -243,9 +243,11 @@ class ForceStrategy(SearchStrategy):
         m.begin(Phase.LOCATE)
         omega = 360.0 / m.cfg.rotation_time_s
         if self.signal == "raw":
-            est = locate_force(prof["alpha_deg"], prof["fz_raw_n"], 0.0, smooth_deg=3.0)
+            est = m.compute(locate_force, prof["alpha_deg"], prof["fz_raw_n"], 0.0, smooth_deg=3.0,
+                            what="the localization", contact=True)
         else:
-            est = locate_force(prof["alpha_deg"], prof["fz_filtered_n"], self.filter_delay_s * omega)
+            est = m.compute(locate_force, prof["alpha_deg"], prof["fz_filtered_n"],
+                            self.filter_delay_s * omega, what="the localization", contact=True)
         accept_estimate(m, est)
         m.straighten(force_control=True)
         return m.advance(est.hole_direction_deg, None)
@@ -284,8 +286,9 @@ class ParticleStrategy(SearchStrategy):
         order = np.argsort(a_arr)
         gaps = np.diff(np.concatenate([a_arr[order], a_arr[order][:1] + 360.0])) if a_arr.size else [360]
         clean = CleanProfile(a_arr[order], d_arr[order], 0, 0, self.depth_noise_mm, float(np.max(gaps)))
-        est = locate_particle(clean, m.peg, m.tube, m.cfg.tilt_deg, np.random.default_rng(self.seed),
-                              n_particles=self.particles, batch=4, passes=3)
+        est = m.compute(locate_particle, clean, m.peg, m.tube, m.cfg.tilt_deg,
+                        np.random.default_rng(self.seed), n_particles=self.particles, batch=4, passes=3,
+                        what="the particle filter", contact=True)
         accept_estimate(m, est)
         m.straighten(force_control=True)
         dist = math.hypot(*est.offset_mm) if est.offset_mm is not None else None

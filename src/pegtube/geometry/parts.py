@@ -126,6 +126,31 @@ def check_fit(peg: Peg, tube: Tube) -> None:
         )
 
 
+#: the part sizes a cell (the controller, the simulated cell, their tests) is validated for [mm]:
+#: the exact geometry is checked against the brute-force reference over r 2-50 mm, radial
+#: clearance 0.01-3 mm and walls 0.5-15 mm (a thicker wall is nearer a plate, also checked), and
+#: the NIST 4 mm peg (r 1.994 mm) runs in the benchmark. The geometry itself takes any size.
+CELL_RANGES_MM = {"peg radius r": (1.5, 50.0), "radial clearance R1 - r": (0.01, 3.0),
+                  "wall R2 - R1": (0.5, 50.0), "tube height": (1.0, 500.0)}
+
+
+def check_cell_parts(peg: Peg, tube: Tube) -> None:
+    """Raise :class:`PegtubeError` unless the parts lie in the range a cell is validated for
+    (:data:`CELL_RANGES_MM`): a 100 m peg is a unit mistake, not a part."""
+    def within(name: str, v: float) -> None:
+        lo, hi = CELL_RANGES_MM[name]
+        if not lo <= v <= hi:
+            raise PegtubeError(f"{name} = {v:g} mm is outside what the cell is validated for: "
+                               f"{lo:g} to {hi:g} mm (lengths are in millimetres)")
+
+    within("peg radius r", peg.radius_mm)
+    check_fit(peg, tube)
+    within("radial clearance R1 - r", tube.inner_radius_mm - peg.radius_mm)
+    if tube.outer_radius_mm is not None:
+        within("wall R2 - R1", tube.outer_radius_mm - tube.inner_radius_mm)
+    within("tube height", tube.height_mm)
+
+
 MAX_TILT_DEG = 45.0
 
 

@@ -32,6 +32,10 @@ def episode_summary(res: Any) -> str:
         lines.append(f"evidence           walls {walls['span_mm']:.3f} mm apart (clearance "
                      f"{walls['expected_span_mm']:.3f} mm), {depth:.2f} mm below the surface")
     lines.append("phases             " + ", ".join(f"{k} {v:.2f}s" for k, v in res.phase_times_s().items()))
+    if getattr(res, "loop", None):
+        from pegtube.control.realtime import LoopStats
+
+        lines.append("control loop       " + LoopStats(**res.loop).describe())
     return "\n".join(lines)
 
 

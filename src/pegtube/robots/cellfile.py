@@ -48,7 +48,7 @@ from pegtube.control.robot import Robot
 from pegtube.control.strategies import STRATEGIES, SearchStrategy, make_strategy
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 from pegtube.geometry import Peg, Tube
-from pegtube.geometry.parts import check_fit
+from pegtube.geometry.parts import check_cell_parts
 from pegtube.robots.kuka_rsi import RsiConfig
 from pegtube.robots.ros2 import Ros2Config
 from pegtube.robots.ur_rtde import RtdeConfig
@@ -131,12 +131,12 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
             if k not in parts:
                 alt = " (or plate = true)" if k == "outer_radius_mm" else ""
                 raise PegtubeError(f"[parts] {k} is required{alt}")
-            check_number(f"[parts] {k}", parts[k], lo=0.0, lo_open=True, hi=1e4)
+            check_number(f"[parts] {k}", parts[k], lo=0.0, lo_open=True)
         peg = Peg(parts["peg_radius_mm"])
         tube = Tube(parts["inner_radius_mm"], None if plate else parts["outer_radius_mm"],
                     parts.get("tube_height_mm", 40.0), chamfer_mm=parts.get("chamfer_mm", 0.0),
                     chamfer_angle_deg=parts.get("chamfer_angle_deg", 45.0))
-        check_fit(peg, tube)
+        check_cell_parts(peg, tube)
     except PegtubeError as exc:
         raise PegtubeError(f"{where}: {exc}") from None
     search = _table(data, "search", where)
@@ -235,7 +235,7 @@ def open_robot(cell: CellFile, *, dry_run: bool = False,
             if dry_run:
                 cfg = replace(cfg, bind_host="127.0.0.1", bind_port=0, controller_host=None,
                               period_s=sim.period_s)
-            robot = RsiRobot(cfg)
+            robot = RsiRobot(cfg, simulated_time=dry_run and not realtime)
             if dry_run:
                 peer = RsiControllerEmulator(sim, robot.address, cfg.vertical_abc_deg, mode=cfg.mode,
                                              sentype=cfg.sentype, send_ft=cfg.force_tag is not None,
@@ -254,7 +254,7 @@ def open_robot(cell: CellFile, *, dry_run: bool = False,
             if dry_run:
                 rcfg = replace(rcfg, rate_hz=1.0 / sim.period_s)
                 peer = Ros2CellNode(sim, rcfg).start()
-            robot = Ros2Robot(rcfg)
+            robot = Ros2Robot(rcfg, simulated_time=dry_run and not realtime)
         else:
             from pegtube.robots.rtde_peer import RtdeControllerEmulator
             from pegtube.robots.ur_rtde import RtdeRobot
@@ -264,7 +264,7 @@ def open_robot(cell: CellFile, *, dry_run: bool = False,
             if dry_run:
                 peer = RtdeControllerEmulator(sim, ucfg.vertical_rotvec, lockstep=not realtime).start()
                 ucfg = replace(ucfg, host="127.0.0.1", port=peer.address[1], frequency_hz=1.0 / sim.period_s)
-            robot = RtdeRobot(ucfg)
+            robot = RtdeRobot(ucfg, simulated_time=dry_run and not realtime)
         try:
             robot.dry_run_cell = sim  # the simulator's truth, for a dry run's report
             if sensor is None:

@@ -123,7 +123,7 @@ def preflight(robot: Robot, config: InsertionConfig | None = None, seconds: floa
     rep = CheckReport(period_s=robot.period_s)
     n = max(20, round(seconds / robot.period_s))
     p0 = robot.read_pose()
-    t_robot, t_wall, poses, raws, ages = [], [], [], [], []
+    t_robot, t_wall, poses, raws, ages, device, seqs = [], [], [], [], [], [], []
     try:
         for _ in range(n):
             robot.command(p0)
@@ -135,6 +135,8 @@ def preflight(robot: Robot, config: InsertionConfig | None = None, seconds: floa
             w = robot.read_wrench(filtered=False)
             raws.append(w.as_array())
             ages.append(w.age_s)
+            device.append(w.device_reading())
+            seqs.append(w.sequence)
     except Exception as exc:
         rep.problems.append(f"the link failed after {len(t_robot)} cycles: {exc}")
     rep.cycles = len(t_robot)
@@ -165,14 +167,19 @@ def preflight(robot: Robot, config: InsertionConfig | None = None, seconds: floa
     rep.force_bias_n = [float(v) for v in np.median(W[:, :3], axis=0)]
     rep.force_noise_n = [float(v) for v in W[:, :3].std(axis=0)]
     rep.torque_noise_nm = [float(v) for v in W[:, 3:].std(axis=0)]
+    # live or frozen is judged on what the device sent (an RDT box's counts), not on the values
+    # rotated into the base frame, whose rounding differs from cycle to cycle
     same = run = 1
-    for a, b in itertools.pairwise(W):
-        run = run + 1 if np.array_equal(a, b) else 1
+    for (a, sa), (b, sb) in itertools.pairwise(zip(device, seqs, strict=True)):
+        if sb is not None and sb == sa:
+            continue  # the same sample read twice: not a new identical one
+        run = run + 1 if a == b else 1
         same = max(same, run)
     rep.identical_force_readings = same
     rep.max_wrench_age_s = float(max(ages))
-    if float(np.max(np.ptp(W, axis=0))) == 0.0:
-        rep.problems.append("the F/T sensor shows no noise at all: frozen, disconnected or zero-filled")
+    if len(set(device)) <= 1:
+        rep.problems.append("the F/T sensor shows no noise at all: its readings never changed in "
+                            f"{len(device)} cycles (frozen, disconnected or zero-filled)")
     elif same >= cfg.safety.frozen_samples:
         rep.notes.append(f"{same} identical F/T readings in a row: the sensor may update slower than the "
                          f"robot cycle; frozen_samples = {cfg.safety.frozen_samples} would stop the robot")
@@ -192,7 +199,12 @@ def preflight(robot: Robot, config: InsertionConfig | None = None, seconds: floa
         rep.sign_note = ("the sensor reads about 0 N (already tared): the sign cannot be told from the "
                          "weight; press the tool up by hand and watch Fz rise")
     if float(np.linalg.norm(rep.force_bias_n)) > cfg.safety.max_bias_n:
-        rep.problems.append(f"F/T bias {np.linalg.norm(rep.force_bias_n):.1f} N exceeds max_bias_n")
+        rep.problems.append(f"F/T bias {np.linalg.norm(rep.force_bias_n):.1f} N exceeds max_bias_n = "
+                            f"{cfg.safety.max_bias_n:g} N: a wrong scaling (counts per unit) or other units")
+    if max(rep.force_noise_n) > cfg.safety.max_noise_n:
+        rep.problems.append(f"F/T noise {max(rep.force_noise_n):.2f} N (1 s.d.) at rest exceeds "
+                            f"max_noise_n = {cfg.safety.max_noise_n:g} N: a wrong scaling (counts per unit), "
+                            "a broken gauge or interference")
     budget = ForceBudget.of(cfg, robot.period_s)
     rep.budget = budget.describe()
     if cfg.descent_speed_mm_s > budget.contact_speed_mm_s:
@@ -211,7 +223,10 @@ def preflight(robot: Robot, config: InsertionConfig | None = None, seconds: floa
         st = sensor.stats
         rep.link["ft"] = f"{sensor.cfg.kind} at {sensor.cfg.host}:{sensor.cfg.port}, {st.calibration}"
         rep.link["ft rate"] = f"{st.rate_measured_hz:.0f} samples/s (configured {sensor.cfg.rate_hz:g})"
-        rep.link["ft lost"] = f"{st.lost} (largest gap {st.largest_gap}), wrong size {st.wrong_size}"
+        rep.link["ft lost"] = (f"{st.lost} (largest gap {st.largest_gap}), wrong size {st.wrong_size}, "
+                               f"sequence restarts {st.restarts}")
+        if st.calibration_checked:
+            rep.link["ft scaling"] = st.calibration_checked
     stats = getattr(robot, "stats", None)
     if stats is not None:
         for k in ("period_measured_s", "ipoc_step", "controller_version", "foreign", "malformed", "stale",

@@ -28,7 +28,9 @@ box of ``workspace_mm`` around the start pose; answer anyone but the controller 
 missing or non-finite value into a number; process an old packet when a newer one is queued.
 Malformed, oversized, foreign and stale datagrams are dropped and counted; ``max_bad_packets`` in
 a row is an error, as is a ``<Delay>`` that grows past ``delay_stop`` (before the controller's own
-budget breaks RSI off). Every wait has a deadline.
+budget breaks RSI off). That error is raised once: the link still works, and the retract that
+follows is answered on time with what is left of the controller's budget. Every wait has a
+deadline.
 
 The time base: the adapter measures the packet period at :meth:`RsiRobot.connect` and refuses to
 move if it differs from ``period_s`` by more than ``period_tolerance``. It learns IPOC's step per
@@ -311,6 +313,7 @@ class LinkStats:
     oversized: int = 0
     stale: int = 0
     skipped: int = 0
+    late_answers: int = 0  # answers the controller did not take in time (its <Delay> grew)
     delay_start: int | None = None
     delay_now: int | None = None
     period_measured_s: float = math.nan
@@ -322,13 +325,21 @@ class LinkStats:
 class RsiRobot:
     """A KUKA arm through RSI. Implements :class:`pegtube.control.Robot`.
 
-    Construction binds the socket; :meth:`connect` waits for the controller's packets (start RSI
-    in the KRL program before or just after), pins the sender, checks the period and the F/T
-    channel, and holds. Use it as a context manager to stop RSI cleanly and close the socket.
+    Construction first loads everything an episode runs for the first time (a few seconds,
+    :func:`pegtube.control.warmup.prepare_process`; a KRC counts every answer that misses its cycle
+    from the first packet on), then binds the socket; start RSI in the KRL program after that.
+    :meth:`connect` waits for the controller's packets, pins the sender, checks the period and the
+    F/T channel, and holds. Use it as a context manager to stop RSI cleanly and close the socket.
     """
 
-    def __init__(self, config: RsiConfig | None = None) -> None:
+    def __init__(self, config: RsiConfig | None = None, *, simulated_time: bool = False) -> None:
         self.cfg = cfg = config or RsiConfig()
+        #: True against a lock-step peer whose clock waits for the answers (a dry run)
+        self.simulated_time = simulated_time
+        if not simulated_time:  # a KRC counts every answer that misses its cycle from the first packet
+            from pegtube.control.warmup import prepare_process
+
+            prepare_process()
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((cfg.bind_host, cfg.bind_port))
@@ -341,6 +352,7 @@ class RsiRobot:
         self._connected = False
         self._closed = False
         self._bad_run = 0
+        self._delay_tripped = False
         self.stats = LinkStats()
         self.log: list[str] = []
 
@@ -453,19 +465,37 @@ class RsiRobot:
         cfg = self.cfg
         nxt = self._guard.next_setpoint(self._pose_of(self._set), self._pose_of(self._target))
         new_set = self._xyzabc(nxt)
+        held_set, held_korr = self._set, self._korr
         if cfg.mode == "absolute":
             self._korr = self._korr_for(new_set)
             out = self._korr
         else:
             out = np.r_[new_set[:3] - self._set[:3], wrap180(new_set[3:] - self._set[3:])]
         self._set = new_set
-        before = self._pose_of(self._pkt.pose)
+        answered = self._pkt
+        before = self._pose_of(answered.pose)
         self._reply(out)
         self._pkt = self._await(time.monotonic() + cfg.timeout_s,
                                 f"no RSI packet within {cfg.timeout_s:g} s: the controller stopped (RSI "
                                 "broke off, an E-stop, or the program ended)")
+        if not self._answer_applied(answered, self._pkt):
+            # the answer missed its cycle: the controller held the last correction (absolute) or
+            # applied nothing (relative), so the set-point is still the one before it; the same
+            # step goes out again next cycle
+            self._set, self._korr = held_set, held_korr
+            self.stats.late_answers += 1
         self._check_delay()
         self._guard.measured(before, self._pose_of(self._pkt.pose))
+
+    def _answer_applied(self, answered: RobPacket, now: RobPacket) -> bool:
+        """Whether the controller took the answer to ``answered``, from its ``<Delay>`` count in
+        ``now``: the count grows by one for every cycle without a valid answer in time, so if it
+        grew by more than the packets skipped in between, the answer was one of them. Without a
+        ``<Delay>`` element it cannot be told, and is taken as applied."""
+        if answered.delay is None or now.delay is None:
+            return True
+        skipped = max(0, (now.ipoc - answered.ipoc) // max(1, self.stats.ipoc_step) - 1)
+        return now.delay - answered.delay <= skipped
 
     def stop(self) -> None:
         """Hold: the target becomes the modelled set-point (no further motion)."""
@@ -512,7 +542,10 @@ class RsiRobot:
             return
         self.stats.delay_now = pkt.delay
         grown = pkt.delay - self.stats.delay_start
-        if grown >= self.cfg.delay_stop:
+        if grown >= self.cfg.delay_stop and not self._delay_tripped:
+            # once: the link still works, and the controller's own budget (its ETHERNET Timeout) is
+            # left for the retract that follows; a second raise would make every retract cycle fail
+            self._delay_tripped = True
             raise RsiError(f"the controller counted {grown} late or rejected answers since connect "
                            "(<Delay>): stopping before RSI breaks off; check sentype, the network and the "
                            "PC's load")

@@ -17,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pegtube._io import atomic_write_text
+from pegtube.errors import PegtubeError
 from pegtube.robots.kuka_rsi import RsiConfig
 from pegtube.robots.ur_rtde import urscript
 
@@ -63,9 +64,25 @@ def rsi_ethernet_config(cfg: RsiConfig, pc_ip: str) -> str:
 """
 
 
+#: RSI's sensor cycles, as RSI_ON's second argument names them
+IPO_MODES = {0.012: "#IPO", 0.004: "#IPO_FAST"}
+
+
+def ipo_mode(period_s: float) -> str:
+    """RSI_ON's cycle argument for the adapter's ``period_s``, or a one-line error."""
+    for p, name in IPO_MODES.items():
+        if abs(period_s - p) < 1e-9:
+            return name
+    raise PegtubeError(f"period_s={period_s:g}: an RSI context runs at 0.012 s (#IPO) or 0.004 s "
+                       "(#IPO_FAST)")
+
+
 def krl_program(cfg: RsiConfig, context: str = "pegtube_rsi") -> str:
-    """The KRL program that hands the TCP to pegtube and takes it back cleanly."""
+    """The KRL program that hands the TCP to pegtube and takes it back cleanly, at the adapter's
+    cycle (``RsiConfig.period_s``: ``RSI_ON(mode, #IPO)`` for 12 ms, ``#IPO_FAST`` for 4 ms)."""
     mode = "#ABSOLUTE" if cfg.mode == "absolute" else "#RELATIVE"
+    ipo = ipo_mode(cfg.period_s)
+    budget_s = 100 * cfg.period_s
     return f"""&ACCESS RVP
 &REL 1
 DEF pegtube_rsi( )
@@ -91,13 +108,16 @@ ret = RSI_CREATE("{context}", CONTID, TRUE)
 IF (ret <> RSIOK) THEN
   HALT
 ENDIF
-; switched on fresh each time: the correction starts at zero
-ret = RSI_ON({mode})
+; switched on fresh each time: the correction starts at zero; the cycle ({ipo}, {1e3 * cfg.period_s:g} ms)
+; must equal RsiConfig.period_s = {cfg.period_s:g} (pegtube measures it at connect and refuses another)
+ret = RSI_ON({mode}, {ipo})
 IF (ret <> RSIOK) THEN
   HALT
 ENDIF
 ; pegtube drives the correction until it sets {cfg.stop_tag or "Stop"} = 1 (STOP1 ends the correction);
-; if its answers stop, RSI breaks off after the ETHERNET object's Timeout and the robot stops
+; if its answers stop, RSI breaks off after the ETHERNET object's Timeout late answers (100 by
+; default: {budget_s:g} s at this cycle) and the robot stops. pegtube stops itself and backs off
+; after delay_stop = {cfg.delay_stop} late answers: keep the Timeout above that
 RSI_MOVECORR()
 ret = RSI_OFF()
 IF (ret <> RSIOK) THEN
@@ -111,12 +131,23 @@ END
 
 def write_robot_files(kind: str, out: str | Path, *, rsi: RsiConfig | None = None,
                       pc_ip: str = "192.168.1.10", start_timeout_s: float = 30.0,
-                      watchdog_s: float = 0.1) -> list[Path]:
-    """Write the robot-side files of ``kind`` into ``out``; returns their paths."""
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+                      watchdog_s: float = 0.1, servo_time_s: float = 0.008) -> list[Path]:
+    """Write the robot-side files of ``kind`` into ``out``; returns their paths.
+
+    UR: ``servo_time_s`` is servoj's time, best the adapter's period (1 / frequency_hz) rounded to
+    a whole number of 2 ms cycles.
+    """
     if kind == "kuka-rsi":
         cfg = rsi or RsiConfig(sentype="PEGTUBE")
-        return [atomic_write_text(d / "pegtube_rsi_ethernet.xml", rsi_ethernet_config(cfg, pc_ip)),
-                atomic_write_text(d / "pegtube_rsi.src", krl_program(cfg))]
-    return [atomic_write_text(d / "pegtube_servo.script", urscript(start_timeout_s, watchdog_s))]
+        files = {"pegtube_rsi_ethernet.xml": rsi_ethernet_config(cfg, pc_ip),
+                 "pegtube_rsi.src": krl_program(cfg)}
+    else:
+        files = {"pegtube_servo.script": urscript(start_timeout_s, watchdog_s, servo_time_s)}
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    return [atomic_write_text(d / name, text) for name, text in files.items()]
+
+
+def servo_time_for(frequency_hz: float) -> float:
+    """servoj's time for an RTDE link at ``frequency_hz``: its period, in whole 2 ms cycles."""
+    return max(0.002, 0.002 * round(1.0 / frequency_hz / 0.002))

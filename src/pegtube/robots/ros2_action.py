@@ -3,9 +3,14 @@
 The node (``pegtube ros2-serve``) offers the action ``insert`` (its name is the ``action_name``
 parameter). A goal carries the procedure as a cell-file fragment in TOML (``[parts]``, ``[search]``
 with ``[search.safety]``, exactly as in a cell file: validated the same way); the robot's topics,
-frames and limits are the node's parameters (every field of :class:`pegtube.robots.ros2.Ros2Config`,
-from ``--ros-args --params-file params.yaml`` or ``-p name:=value``). One goal runs at a time;
-another is rejected while it runs.
+frames and link limits are the node's parameters (every field of
+:class:`pegtube.robots.ros2.Ros2Config`, from ``--ros-args --params-file params.yaml`` or
+``-p name:=value``), and so are the cell's safety limits (``safety.<name>``, every field of
+:class:`pegtube.control.SafetyConfig`). Anyone on the ROS 2 domain can send a goal, so a goal may
+only tighten those limits: a ``[search.safety]`` that loosens any of them (a higher force limit,
+an older sensor sample allowed, a wider workspace, the live-sensor check off) is refused with one
+line naming the setting. docs/robots.md says how to restrict who may call the action at all. One
+goal runs at a time; another is rejected while it runs.
 
 Feedback, at about 5 Hz: the phase, the robot time, the force and height now, and the depth
 profile of the rotation so far. The result: ``success`` (only with the proof of insertion), the
@@ -25,9 +30,10 @@ import sys
 import threading
 import time
 import tomllib
-from dataclasses import fields
+from dataclasses import asdict, fields
 from typing import Any
 
+from pegtube.control.config import SafetyConfig
 from pegtube.control.robot import RobotError
 from pegtube.errors import PegtubeError
 from pegtube.robots.ros2 import Ros2Config, require_rclpy
@@ -39,10 +45,16 @@ class Cancelled(RobotError):
     """The action client cancelled the goal (raised once in the robot's cycle; then it retracts)."""
 
 
-def cell_from_goal(cell_toml: str, robot: Ros2Config) -> Any:
-    """The cell of a goal: its ``[parts]`` and ``[search]`` with the node's robot configuration."""
+def cell_from_goal(cell_toml: str, robot: Ros2Config, safety: SafetyConfig | None = None) -> Any:
+    """The cell of a goal: its ``[parts]`` and ``[search]`` with the node's robot configuration and
+    safety limits, which the goal's ``[search.safety]`` may tighten, never loosen.
+
+    Raises:
+        PegtubeError: on a goal that is not a valid cell fragment, or that loosens a limit.
+    """
     from pegtube.robots.cellfile import cell_from_mapping
 
+    node = safety or SafetyConfig()
     try:
         data = tomllib.loads(cell_toml)
     except tomllib.TOMLDecodeError as exc:
@@ -51,6 +63,17 @@ def cell_from_goal(cell_toml: str, robot: Ros2Config) -> Any:
         raise PegtubeError(
             "goal: cell_toml must not have a [robot] table: the robot is the node's (its parameters)"
         )
+    search = data.setdefault("search", {})
+    if not isinstance(search, dict):
+        raise PegtubeError("goal: [search] must be a table")
+    asked = search.get("safety", {})
+    if not isinstance(asked, dict):
+        raise PegtubeError("goal: [search.safety] must be a table")
+    merged = SafetyConfig.from_mapping({**asdict(node), **asked}, "goal: [search.safety]")
+    loose = node.loosened_by(merged)
+    if loose:
+        raise PegtubeError(f"goal: [search.safety] loosens the cell's limits: {'; '.join(loose)}")
+    search["safety"] = asdict(merged)
     data["robot"] = {"kind": "ros2", **{f.name: getattr(robot, f.name) for f in fields(robot)}}
     return cell_from_mapping(data, "goal")
 
@@ -80,6 +103,8 @@ class InsertActionNode:
         for f in fields(Ros2Config):
             v = getattr(defaults, f.name)
             self.node.declare_parameter(f.name, list(v) if isinstance(v, tuple) else v)
+        for f in fields(SafetyConfig):
+            self.node.declare_parameter(f"safety.{f.name}", getattr(SafetyConfig(), f.name))
         self.node.declare_parameter("action_name", action_name)
         self._busy = threading.Lock()
         self._server = ActionServer(
@@ -100,6 +125,11 @@ class InsertActionNode:
             v = self.node.get_parameter(f.name).value
             kw[f.name] = tuple(v) if isinstance(v, list | tuple) else v
         return Ros2Config.from_mapping(kw, "parameters")
+
+    def safety_config(self) -> SafetyConfig:
+        """The cell's limits, from the node's ``safety.*`` parameters (validated)."""
+        kw = {f.name: self.node.get_parameter(f"safety.{f.name}").value for f in fields(SafetyConfig)}
+        return SafetyConfig.from_mapping(kw, "parameters: safety")
 
     # --- the goal ------------------------------------------------------------------------------
     async def _execute(self, goal_handle: Any) -> Any:
@@ -147,7 +177,10 @@ class InsertActionNode:
         from pegtube.control.motion import PHASE_IDS
         from pegtube.robots.cellfile import open_robot
 
-        cell = cell_from_goal(goal_handle.request.cell_toml, self.robot_config())
+        cell = cell_from_goal(goal_handle.request.cell_toml, self.robot_config(), self.safety_config())
+        from pegtube.control.warmup import prepare
+
+        prepare(cell.peg, cell.tube, cell.insertion)  # before the link connects
         state = {"cancel_raised": False, "next_feedback": 0.0}
         rotate_id = float(PHASE_IDS["rotate"])
         with open_robot(cell) as robot:
@@ -211,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         del args[i : i + 2]
     node = InsertActionNode(args=["pegtube", *args])
     node.robot_config()  # bad parameters: one line now, not at the first goal
+    node.safety_config()
     print(
         f"pegtube action server: {node.node.get_fully_qualified_name()} offers "
         f"{node.node.get_parameter('action_name').value}",

@@ -11,9 +11,18 @@ relative mode, reports the correction in use (``<PosCorrMon>``), and breaks off 
 
 It is pegtube's own reading of the protocol: the tests run the adapter against RSIPI's
 ``EchoServer`` as well. Use it for a dry run of :class:`pegtube.robots.kuka_rsi.RsiRobot` with no
-robot, or in tests. The exchange runs on the RSI clock for the first ``paced_packets`` packets (so
-the adapter measures the real period at connect) and then, unless ``realtime=True``, lock-step:
-the next packet goes out when the answer arrives, as fast as the backend simulates.
+robot, or in tests. Two clocks:
+
+* lock-step (default, dry runs): the first ``paced_packets`` packets go out on the RSI clock (so
+  the adapter measures the real period at connect), then the next packet goes out when the answer
+  arrives, as fast as the backend simulates; ``max_late`` faulty cycles in a row break RSI off;
+* ``realtime=True``, a controller's own clock: packet k goes out at t0 + k period whatever the
+  adapter does, and its answer counts only if it arrives within ``answer_window`` periods of the
+  send. Every other cycle is late: the correction is held (absolute mode) or nothing is applied
+  (relative), ``<Delay>`` counts it, and once ``timeout_packets`` late cycles have been counted
+  since RSI_ON, RSI breaks off, as a KRC's ETHERNET object does when its ``Timeout`` parameter
+  (100 by default) is reached. The counter is cumulative, not reset by good answers (the rule as
+  documented by ros-industrial's kuka_experimental, ``kuka_rsi_hw_interface/krl/README.md``).
 """
 
 from __future__ import annotations
@@ -45,6 +54,9 @@ class RsiControllerEmulator:
         ipoc_ms: IPOC as a millisecond time stamp (True) or a cycle counter (False).
         period_s: the cycle sent to the adapter (default: the backend's).
         paced_packets: packets sent on the RSI clock before lock-step begins.
+        timeout_packets: ``realtime``: late cycles since RSI_ON at which RSI breaks off (the
+            ETHERNET object's Timeout).
+        answer_window: ``realtime``: an answer must arrive within this fraction of the period.
     """
 
     def __init__(self, backend: Robot, target: tuple[str, int],
@@ -52,7 +64,7 @@ class RsiControllerEmulator:
                  mode: str = "absolute", sentype: str = "ImFree", realtime: bool = False,
                  answer_timeout_s: float = 0.5, max_late: int = 3, send_ft: bool = True,
                  send_correction: bool = True, ipoc_ms: bool = True, period_s: float | None = None,
-                 paced_packets: int = 40) -> None:
+                 paced_packets: int = 40, timeout_packets: int = 100, answer_window: float = 0.75) -> None:
         self.backend = backend
         self.target = target
         self._R_vert = rot_from_abc(*vertical_abc_deg)
@@ -61,6 +73,10 @@ class RsiControllerEmulator:
         self.send_ft, self.send_correction = send_ft, send_correction
         self.period_s = period_s or backend.period_s
         self.paced_packets = paced_packets
+        self.timeout_packets, self.answer_window = timeout_packets, answer_window
+        self.send_late = 0  # realtime: packets this emulator itself sent late (its host was busy)
+        self.worst_send_late_s = 0.0
+        self.answer_delays_s: list[float] = []  # realtime: from each send to its valid answer
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("127.0.0.1", 0))
         self._sock.settimeout(answer_timeout_s)
@@ -112,10 +128,12 @@ class RsiControllerEmulator:
         tilt, az = tool_from_rot(rot_from_abc(a, b, c) @ self._R_vert.T)
         self.backend.command(ToolPose(float(x), float(y), float(z), tilt, az))
 
-    def _answer(self) -> np.ndarray | None:
-        """The valid answer to the packet just sent, or None (late, rejected)."""
-        deadline = time.monotonic() + (self._sock.gettimeout() or 0.5)
-        while time.monotonic() < deadline:
+    def _answer(self, deadline: float | None = None) -> np.ndarray | None:
+        """The valid answer to the packet just sent by ``deadline`` (perf_counter), or None."""
+        if deadline is None:
+            deadline = time.perf_counter() + (self._sock.gettimeout() or 0.5)
+        while (left := deadline - time.perf_counter()) > 0:
+            self._sock.settimeout(left)
             try:
                 data, _ = self._sock.recvfrom(65536)
             except TimeoutError:
@@ -137,15 +155,33 @@ class RsiControllerEmulator:
 
     def _run(self) -> None:
         next_t = time.perf_counter()
+        window = self.answer_window * self.period_s
         try:
             while not self._stop.is_set():
+                if self.realtime:  # the controller's clock: packet k at t0 + k period
+                    now = time.perf_counter()
+                    if now < next_t:
+                        time.sleep(next_t - now)
+                    sent = time.perf_counter()
+                    late_by = sent - next_t
+                    if late_by > 0.25 * self.period_s:
+                        self.send_late += 1
+                        self.worst_send_late_s = max(self.worst_send_late_s, late_by)
                 self._sock.sendto(self._packet(), self.target)
                 self.packets += 1
-                korr = self._answer()
+                if self.realtime:
+                    korr = self._answer(sent + window)
+                    if korr is not None:
+                        self.answer_delays_s.append(time.perf_counter() - sent)
+                else:
+                    korr = self._answer()
                 if korr is None:
                     self.late += 1
                     self.delay += 1
-                    if self.late >= self.max_late:
+                    if self.realtime and self.delay >= self.timeout_packets:
+                        raise RsiError(f"{self.delay} late or rejected RSI answers since RSI_ON (ETHERNET "
+                                       f"Timeout {self.timeout_packets}): RSI broke off")
+                    if not self.realtime and self.late >= self.max_late:
                         raise RsiError(f"{self.late} RSI answers late or rejected in a row: RSI broke off")
                     if self.mode == "relative":
                         korr = np.zeros(6)  # HOLDON = 0: nothing applied this cycle
@@ -159,8 +195,10 @@ class RsiControllerEmulator:
                     return
                 self.backend.cycle()
                 self._ipoc += self._ipoc_step
-                if self.realtime or self.packets <= self.paced_packets:
-                    # a fixed clock that does not catch up after a late cycle (no bursts)
+                if self.realtime:
+                    # a fixed clock; a send this emulator itself missed is not made up in a burst
+                    next_t = max(next_t + self.period_s, time.perf_counter() - 0.5 * self.period_s)
+                elif self.packets <= self.paced_packets:
                     next_t = max(next_t + self.period_s, time.perf_counter())
                     time.sleep(max(0.0, next_t - time.perf_counter()))
                 else:

@@ -95,6 +95,8 @@ class RtdeControllerEmulator:
         self._first_counter: int | None = None
         self._last_counter_change = 0.0
         self._held: set[str] = set()
+        self.max_input_gap_s = 0.0  # the longest time between two set-points while servoing
+        self._last_input = math.nan
 
     # --- lifecycle --------------------------------------------------------------------------
     def start(self) -> RtdeControllerEmulator:
@@ -236,6 +238,10 @@ class RtdeControllerEmulator:
                         self._registers.update(zip(in_names, struct.unpack(in_fmt, body[1:]), strict=True))
                         self.inputs_received += 1
                         got_input = True
+                        now = time.monotonic()
+                        if self.script_state == "servoing" and math.isfinite(self._last_input):
+                            self.max_input_gap_s = max(self.max_input_gap_s, now - self._last_input)
+                        self._last_input = now
             with self._lock:
                 outbox, self._outbox = self._outbox, []
             for m in outbox:

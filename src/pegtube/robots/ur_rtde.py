@@ -60,21 +60,41 @@ SAFETY_OK = (1, 2)  # NORMAL, REDUCED
 MAX_PACKAGE = 4096  # no RTDE package of this recipe comes near it
 
 
-def urscript(start_timeout_s: float = 30.0, watchdog_s: float = 0.1, servo_time_s: float = 0.008,
+#: the URScript's waits are counted in steps of this [s]: ``sleep`` and ``servoj`` take seconds,
+#: and 8 ms is a whole number of controller cycles on both generations (CB3: one of 8 ms; e-Series:
+#: four of 2 ms). A wait counted in ``sync()`` calls (one controller cycle each) would be 4 x
+#: shorter on an e-Series than on a CB3.
+SCRIPT_STEP_S = 0.008
+
+
+def urscript(start_timeout_s: float = 30.0, watchdog_s: float = 0.1, servo_time_s: float = SCRIPT_STEP_S,
              lookahead_s: float = 0.05, gain: int = 300) -> str:
     """The robot-side program: run it on the robot, then start pegtube within ``start_timeout_s``.
 
     It holds still until the adapter writes its first set-point (a new counter value), then
-    servoes (``servoj`` on the inverse kinematics of the set-point, near the actual joints, every
-    ``servo_time_s``) and stops with ``stopl`` once the counter has not changed for
-    ``watchdog_s`` (the adapter stopped, crashed or lost the link). The adapter's first set-point
-    is the actual pose, so starting never moves the arm.
+    servoes (``servoj`` on the inverse kinematics of the set-point, near the actual joints, each
+    call blocking for ``servo_time_s``) and stops with ``stopl`` once the counter has not changed
+    for ``watchdog_s`` (the adapter stopped, crashed or lost the link). The adapter's first
+    set-point is the actual pose, so starting never moves the arm. Every wait is counted in
+    seconds (``sleep`` and ``servoj``'s time), never in controller cycles, so the script keeps the
+    same times on a CB3 (8 ms cycle) and an e-Series (2 ms); ``servo_time_s`` must be a multiple of
+    2 ms (the e-Series cycle; servoj's t is at least that).
+
+    Raises:
+        PegtubeError: on a servo time that is not a whole number of 2 ms cycles, or a watchdog
+            shorter than two servo times.
     """
-    start_cycles = max(1, round(start_timeout_s / servo_time_s))
+    check_number("servo_time_s", servo_time_s, lo=0.002, hi=0.1)
+    if abs(servo_time_s / 0.002 - round(servo_time_s / 0.002)) > 1e-6:
+        raise PegtubeError(f"servo_time_s={servo_time_s:g}: a whole number of 2 ms controller cycles")
+    check_number("watchdog_s", watchdog_s, lo=2 * servo_time_s, hi=10.0)
+    check_number("start_timeout_s", start_timeout_s, lo=1.0, hi=3600.0)
+    start_cycles = max(1, round(start_timeout_s / SCRIPT_STEP_S))
     watchdog_cycles = max(2, round(watchdog_s / servo_time_s))
     return f"""\
 # pegtube: servo the TCP to the set-point in input_double_register_0..5 (base frame, m / rad)
-# watchdog: stops after {watchdog_s:g} s ({watchdog_cycles} cycles) without a new input_int_register_0
+# watchdog: stops after {watchdog_s:g} s ({watchdog_cycles} servoj calls of {servo_time_s:g} s) without a new
+# input_int_register_0; every wait counts seconds (sleep, servoj), not controller cycles
 def pegtube_servo():
   textmsg("pegtube: waiting for the first set-point")
   first = read_input_integer_register(0)
@@ -85,7 +105,7 @@ def pegtube_servo():
       textmsg("pegtube: no set-point within {start_timeout_s:g} s, stopping")
       halt
     end
-    sync()
+    sleep({SCRIPT_STEP_S:g})
   end
   last = read_input_integer_register(0)
   stale = 0
@@ -305,8 +325,14 @@ class RtdeRobot:
     packages while holding the actual pose, and refuses to continue on anything unexpected.
     """
 
-    def __init__(self, config: RtdeConfig | None = None) -> None:
+    def __init__(self, config: RtdeConfig | None = None, *, simulated_time: bool = False) -> None:
         self.cfg = cfg = config or RtdeConfig()
+        #: True against a lock-step peer whose clock waits for the set-points (a dry run)
+        self.simulated_time = simulated_time
+        if not simulated_time:  # once the script servoes, its watchdog stops the arm after 0.1 s
+            from pegtube.control.warmup import prepare_process
+
+            prepare_process()
         deadline = time.monotonic() + cfg.connect_timeout_s
         try:
             self._sock = socket.create_connection((cfg.host, cfg.port), timeout=cfg.timeout_s)

@@ -60,7 +60,10 @@ class SensorRobot:
                                   s.filtered if filtered else s.raw)
         p = self.inner.read_pose()
         R = rot_from_tool(p.tilt_deg, p.azimuth_deg)
-        return Wrench.from_array(np.concatenate([R @ w_tool[:3], R @ w_tool[3:]]), age_s=s.age_s)
+        # the box's counts, as it sent them, are what says whether it is live (see FrozenDetector)
+        raw = s.counts if not filtered else None
+        return Wrench.from_array(np.concatenate([R @ w_tool[:3], R @ w_tool[3:]]), age_s=s.age_s,
+                                 raw=raw, sequence=s.sequence)
 
     def command(self, pose: ToolPose) -> None:
         self.inner.command(pose)

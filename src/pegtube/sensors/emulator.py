@@ -1,7 +1,9 @@
 """An F/T sensor box on 127.0.0.1: RDT over UDP, and (ATI) its ``netftapi2.xml`` over HTTP.
 
 It follows the published format (:mod:`pegtube.sensors.rdt`): one client at a time (the last
-start request takes the stream), RDT and F/T sequence numbers, a status word, a configurable rate
+start request takes the stream, and its RDT sequence starts at 1 again: each request begins an
+output stream, and a bias through pynetft re-sends one), RDT and F/T sequence numbers, a status
+word, a configurable rate
 and scaling, the bias command (ATI: the current load becomes zero; OnRobot: a toggle), OnRobot's
 filter and speed commands. Faults can be injected while it runs (status bits, sequence gaps,
 silence, a wrong scale, packets of the wrong size).
@@ -36,6 +38,9 @@ from pegtube.sensors.rdt import (
     parse_request,
 )
 
+#: the longest hold-up of the emulator's thread whose records are still sent (see ``_run``) [s]
+MAX_BACKLOG_S = 0.25
+
 
 @dataclass
 class EmulatorFaults:
@@ -46,6 +51,8 @@ class EmulatorFaults:
     silent: bool = False  # stop sending (the box hangs, the cable is pulled)
     scale: float = 1.0  # counts multiplied by this (a wrong calibration)
     wrong_size: bool = False  # send records of 35 bytes
+    frozen: bool = False  # repeat the last counts while both sequences go on (a hung DAQ)
+    empty: int = 0  # send this many 0-byte datagrams (then records again)
 
 
 def _xml(cpf: float, cpt: float, fu: int, tu: int) -> str:
@@ -68,13 +75,14 @@ class RdtSensorEmulator:
         kind: ``"ati"`` (serves netftapi2.xml, software bias) or ``"onrobot"`` (bias toggle,
             filter and speed commands, no XML).
         seed: the noise's seed.
+        http_port: ATI: the port of ``netftapi2.xml`` (0: any free port).
     """
 
     def __init__(self, source: Callable[[float], np.ndarray] | SimBlockSource | None = None, *,
                  host: str = "127.0.0.1",
                  port: int = 0, rate_hz: float = 1000.0, counts_per_force: float = 1_000_000.0,
                  counts_per_torque: float = 1_000_000.0, force_unit: int = 2, torque_unit: int = 3,
-                 noise_n: float = 0.05, kind: str = "ati", seed: int = 0) -> None:
+                 noise_n: float = 0.05, kind: str = "ati", seed: int = 0, http_port: int = 0) -> None:
         self.blocks = source if isinstance(source, SimBlockSource) else None
         self.source: Callable[[float], np.ndarray] = (
             (lambda t: np.zeros(6)) if source is None or self.blocks is not None else source)  # type: ignore[assignment]
@@ -96,6 +104,7 @@ class RdtSensorEmulator:
         self._remaining: int | None = None
         self._rdt = 0
         self._ft = 0
+        self._counts: tuple[int, ...] | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._http: ThreadingHTTPServer | None = None
@@ -117,7 +126,7 @@ class RdtSensorEmulator:
                 def log_message(self, *args: object) -> None:
                     pass
 
-            self._http = ThreadingHTTPServer((host, 0), Handler)
+            self._http = ThreadingHTTPServer((host, http_port), Handler)
             self.http_port = self._http.server_address[1]
 
     def start(self) -> RdtSensorEmulator:
@@ -155,6 +164,7 @@ class RdtSensorEmulator:
             if addr not in self.clients_seen:
                 self.clients_seen.append(addr)
             self._remaining = count or None
+            self._rdt = 0  # a new output stream: its first record is number 1
         elif cmd == CMD_STOP and addr == self.client:
             self.client = None
         elif cmd == CMD_BIAS:
@@ -167,11 +177,16 @@ class RdtSensorEmulator:
             self.speed_code = count
 
     def _run(self) -> None:
+        """Send on the box's own clock: record k at t0 + k / rate. A box's clock does not wait for
+        the host that reads it; when this thread was held up (a busy host), the records due meanwhile
+        go out at once, as they would have been queued in the reader's socket, so the rate and the
+        sequence stay the box's. A hold-up of more than :data:`MAX_BACKLOG_S` loses what is older."""
         t0 = time.perf_counter()
         period = 1.0 / self.rate_hz
-        next_t = t0
+        k = 0  # records due so far
         while not self._stop.is_set():
             now = time.perf_counter()
+            self._sock.settimeout(max(1e-4, min(5e-4, t0 + k * period - now)))
             try:
                 data, addr = self._sock.recvfrom(64)
                 self._command(data, addr, now - t0)
@@ -179,14 +194,17 @@ class RdtSensorEmulator:
                 pass
             except OSError:
                 return
+            now = time.perf_counter()
             if self.blocks is not None:  # the simulated cell's physics steps, each sent once
                 for row in self.blocks.due(now):
                     self._send(self.load(now - t0, row))
                 continue
-            if now < next_t:
-                continue
-            next_t = max(next_t + period, now - period)
-            self._send(self.load(now - t0))
+            due = int((now - t0) / period) + 1
+            if due - k > MAX_BACKLOG_S * self.rate_hz:
+                k = due - int(MAX_BACKLOG_S * self.rate_hz)
+            while k < due:
+                self._send(self.load(k * period))
+                k += 1
 
     def _send(self, w: np.ndarray) -> None:
         self._ft += 1  # the gauges sample whether anyone listens
@@ -197,12 +215,19 @@ class RdtSensorEmulator:
             self._rdt += f.gap
             f.gap = 0
         self._rdt += 1
-        counts = np.r_[w[:3] * self.cpf, w[3:] * self.cpt] * f.scale
-        rec = Record(self._rdt & 0xFFFFFFFF, self._ft & 0xFFFFFFFF, f.status,
-                     tuple(int(max(-2**31, min(2**31 - 1, round(c)))) for c in counts))  # type: ignore[arg-type]
+        if f.frozen and self._counts is not None:
+            ints = self._counts
+        else:
+            counts = np.r_[w[:3] * self.cpf, w[3:] * self.cpt] * f.scale
+            ints = tuple(int(max(-2**31, min(2**31 - 1, round(c)))) for c in counts)
+        self._counts = ints
+        rec = Record(self._rdt & 0xFFFFFFFF, self._ft & 0xFFFFFFFF, f.status, ints)  # type: ignore[arg-type]
         data = rec.pack()
         if f.wrong_size:
             data = data[:-1]
+        if f.empty > 0:
+            f.empty -= 1
+            data = b""
         try:
             self._sock.sendto(data, self.client)
         except OSError:
@@ -242,11 +267,15 @@ class SimBlockSource:
         upto = min(self._block.shape[0], int((now - self._t0) / dt) + 1)
         out += [np.asarray(r, float) for r in self._block[self._sent:upto]]
         self._sent = max(self._sent, upto)
-        if not out and now - self._t0 > self.cell.period_s and now >= self._next_idle:
+        if not out and now - self._t0 > self.cell.period_s:
             # the cell is not stepping (before the first cycle, or between episodes): the gauges
-            # keep reading the last load, at the physics rate
-            out.append(np.asarray(self._block[-1] if self._block.shape[0] else np.zeros(6), float))
-            self._next_idle = now + dt
+            # keep reading the last load, at the physics rate, on the box's clock
+            if now - self._next_idle > MAX_BACKLOG_S:
+                self._next_idle = now
+            last = np.asarray(self._block[-1] if self._block.shape[0] else np.zeros(6), float)
+            while self._next_idle <= now:
+                out.append(last)
+                self._next_idle += dt
         return out
 
 

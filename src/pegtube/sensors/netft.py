@@ -43,13 +43,21 @@ from pegtube.sensors.rdt import (
     status_text,
 )
 
+#: a sample at most this many sequence numbers behind the last is a reordered or repeated one
+#: (dropped); further behind, the box started counting from anew (a bias restarts the stream)
+REORDER_WINDOW = 64
 _FORCE_BY_NAME = {name: f for name, f in FORCE_UNITS.values()}
 _TORQUE_BY_NAME = {name: f for name, f in TORQUE_UNITS.values()}
 _TORQUE_BY_NAME.update({"Nm": 1.0, "Nmm": 0.001, "N-m": 1.0, "N-mm": 0.001})
 
 
 class SensorError(RobotError):
-    """The F/T sensor failed: a status error, a gap, silence, a wrong packet, unknown units."""
+    """The F/T sensor failed: a status error, a gap, silence, a wrong packet, unknown units.
+
+    An episode it ends is a sensor fault (``sensor-fault``), as the other sensor checks'.
+    """
+
+    fault = "sensor-fault"
 
 
 @dataclass(frozen=True)
@@ -159,22 +167,26 @@ class FtStats:
 
     received: int = 0
     lost: int = 0  # RDT sequence numbers never seen
+    restarts: int = 0  # the sequence started from anew
     largest_gap: int = 0
     wrong_size: int = 0
     foreign: int = 0
     rate_measured_hz: float = math.nan
     calibration: str = ""
+    calibration_checked: str = ""
     last_status: int = 0
 
 
 @dataclass(frozen=True)
 class FtSample:
-    """The newest sample, in the sensor frame [N, N m]: raw and low-passed, with its age [s]."""
+    """The newest sample, in the sensor frame [N, N m]: raw and low-passed, with its age [s], its
+    RDT sequence number and the box's own counts (the six integers of the record)."""
 
     raw: np.ndarray
     filtered: np.ndarray
     age_s: float
     sequence: int
+    counts: tuple[int, ...] = ()
 
 
 @dataclass
@@ -184,6 +196,7 @@ class _Latest:
     t: float = -math.inf
     seq: int = -1
     n: int = 0
+    counts: tuple[int, ...] = ()
 
 
 class FtSensor:
@@ -200,7 +213,7 @@ class FtSensor:
             LowPass(cfg.filter_cutoff_hz or 1.0, cfg.rate_hz)(np.zeros((1, 6)))
         self._prev_seq: int | None = None
 
-    def _sample(self, seq: int, status: int, wrench: np.ndarray) -> None:
+    def _sample(self, seq: int, status: int, wrench: np.ndarray, counts: tuple[int, ...] = ()) -> None:
         """One sample from the stream (receiver thread): checks, filter, keep it as the newest."""
         st = self.stats
         st.received += 1
@@ -210,8 +223,12 @@ class FtSensor:
             return
         if self._prev_seq is not None:
             gap = (seq - self._prev_seq - 1) % 2**32
-            if gap > 2**31:  # older than the last: a reordered or duplicated packet
+            back = (self._prev_seq - seq) % 2**32
+            if gap > 2**31 and back <= REORDER_WINDOW:  # a reordered or duplicated packet
                 return
+            if gap > 2**31:  # far behind: the box counts from anew (a bias or start request, a reboot)
+                st.restarts += 1
+                gap = 0
             if gap:
                 st.lost += gap
                 st.largest_gap = max(st.largest_gap, gap)
@@ -225,7 +242,7 @@ class FtSensor:
         filt = self._lp(w[None, :]) if self._lp is not None else w
         with self._lock:
             lt = self._latest
-            lt.raw, lt.filtered, lt.t, lt.seq = w, filt.copy(), time.monotonic(), seq
+            lt.raw, lt.filtered, lt.t, lt.seq, lt.counts = w, filt.copy(), time.monotonic(), seq, counts
             lt.n += 1
 
     def _fail(self, why: str) -> None:
@@ -239,13 +256,13 @@ class FtSensor:
             raise SensorError(f"F/T sensor at {self.cfg.host}: {self._fault}")
         with self._lock:
             lt = self._latest
-            raw, filt, t, seq = lt.raw, lt.filtered, lt.t, lt.seq
+            raw, filt, t, seq, counts = lt.raw, lt.filtered, lt.t, lt.seq, lt.counts
         age = time.monotonic() - t
         if age > self.cfg.max_age_s:
             raise SensorError(f"F/T sensor at {self.cfg.host}: no new sample for {1e3 * age:.0f} ms "
                               f"(allowed {1e3 * self.cfg.max_age_s:.0f} ms): the stream stopped or another "
                               "client took it")
-        return FtSample(raw.copy(), filt.copy(), age, seq)
+        return FtSample(raw.copy(), filt.copy(), age, seq, counts)
 
     def _poll(self) -> None:
         """Backend-specific health checks (pynetft's fault state)."""
@@ -253,6 +270,7 @@ class FtSensor:
     def _await_first(self) -> None:
         t_end = time.monotonic() + self.cfg.start_timeout_s
         while time.monotonic() < t_end:
+            self._poll()  # a status error from the first record: named now, not after the timeout
             if self._fault is not None:
                 raise SensorError(f"F/T sensor at {self.cfg.host}: {self._fault}")
             with self._lock:
@@ -274,6 +292,39 @@ class FtSensor:
         if self._lp is not None and abs(rate - self.cfg.rate_hz) > 0.25 * self.cfg.rate_hz:
             raise SensorError(f"the F/T sensor streams {rate:.0f} samples/s, configured rate_hz = "
                               f"{self.cfg.rate_hz:g}: the low-pass would be wrong")
+
+    def _restarted(self) -> None:
+        """The stream starts again (a bias re-sends the start request): the box may count its
+        sequence from anew, so the next sample is not compared with the last."""
+        self._prev_seq = None
+
+    def _check_box_calibration(self) -> None:
+        """ATI: with configured counts, compare them with the box's own netftapi2.xml when it serves
+        one (whichever client reads the stream): counts 1000x off read 1500 N for 1.5 N."""
+        scale = self.cfg.scaling()
+        if self.cfg.kind != "ati" or scale is None:
+            return
+        import urllib.request
+
+        import defusedxml.ElementTree as SafeET
+
+        try:
+            with urllib.request.urlopen(f"http://{self.cfg.host}:{self.cfg.http_port}/netftapi2.xml",
+                                        timeout=0.5) as resp:
+                root = SafeET.fromstring(resp.read(65536))
+            cpf, cpt = float(root.findtext("cfgcpf", "nan")), float(root.findtext("cfgcpt", "nan"))
+            fu, tu = int(root.findtext("cfgfu", "0")), int(root.findtext("cfgtu", "0"))
+        except Exception:
+            self.stats.calibration_checked = "the box serves no netftapi2.xml: the configured counts stand"
+            return
+        if fu in FORCE_UNITS and tu in TORQUE_UNITS:
+            box = (cpf / FORCE_UNITS[fu][1], cpt / TORQUE_UNITS[tu][1])
+            same = all(math.isclose(a, b, rel_tol=1e-6) for a, b in zip(box, scale, strict=True))
+            if not same:
+                raise SensorError(f"the box at {self.cfg.host} is calibrated for {box[0]:g} counts/N and "
+                                  f"{box[1]:g} counts/N m, configured {scale[0]:g} and {scale[1]:g}: every "
+                                  "force would be scaled wrong")
+            self.stats.calibration_checked = "the configured counts agree with the box's netftapi2.xml"
 
     # the protocol of every sensor
     def start(self) -> FtSensor:
@@ -314,6 +365,11 @@ class RdtClient(FtSensor):
     def start(self) -> RdtClient:
         cfg = self.cfg
         try:
+            self._check_box_calibration()
+        except BaseException:
+            self._sock.close()
+            raise
+        try:
             self._sock.connect((cfg.host, cfg.port))
             if cfg.kind == "onrobot":
                 self._sock.send(request(CMD_SET_FILTER, cfg.onrobot_filter))
@@ -345,10 +401,11 @@ class RdtClient(FtSensor):
                 self._fail(f"a packet of {len(data)} bytes (an RDT record has {RECORD_SIZE})")
                 continue
             rec = Record.unpack(data)
-            self._sample(rec.rdt_sequence, rec.status, rec.wrench(self._cpf, self._cpt))
+            self._sample(rec.rdt_sequence, rec.status, rec.wrench(self._cpf, self._cpt), rec.counts)
 
     def bias(self) -> None:
         """The box's bias: ATI zeroes the current load; OnRobot / OptoForce switch biasing on."""
+        self._restarted()
         self._sock.send(request(CMD_BIAS, 0xFF if self.cfg.kind == "onrobot" else 0))
 
     def close(self) -> None:
@@ -375,12 +432,14 @@ class AtiNetFt(FtSensor):
         if scale is not None:
             override = pynetft.Calibration(scale[0], scale[1], pynetft.ForceUnit.NEWTON,
                                            pynetft.TorqueUnit.NEWTON_METER)
-        self._client = pynetft.Client(queue_size=1024, config=pynetft.Config(
+        self._receive_timeout: float = max(0.25, 5 * cfg.max_age_s)
+        self._pn_config = pynetft.Config(
             # pynetft's own timeout ends the stream (fail-stop): the age check on read is the tighter one
             sensor_host=cfg.host, rdt_port=cfg.port, http_port=cfg.http_port,
-            receive_timeout=max(0.25, 5 * cfg.max_age_s),
-            recovery_policy=pynetft.RecoveryPolicy.FAIL_STOP, calibration_override=override))
+            receive_timeout=self._receive_timeout,
+            recovery_policy=pynetft.RecoveryPolicy.FAIL_STOP, calibration_override=override)
         # queue_size: every sample reaches the filter, even when the box sends a burst
+        self._client = pynetft.Client(queue_size=1024, config=self._pn_config)
         self._units: tuple[float, float] | None = None
         self._started = False
 
@@ -395,32 +454,8 @@ class AtiNetFt(FtSensor):
             self._units = (f, t)
         f, t = self._units
         self._sample(int(s.rdt_sequence), int(s.status),
-                     np.r_[np.asarray(s.force, float) * f, np.asarray(s.torque, float) * t])
-
-    def _check_box_calibration(self) -> None:
-        """With configured counts, compare them with the box's own netftapi2.xml when it serves one."""
-        scale = self.cfg.scaling()
-        if scale is None:
-            return
-        import urllib.request
-
-        import defusedxml.ElementTree as SafeET
-
-        try:
-            with urllib.request.urlopen(f"http://{self.cfg.host}:{self.cfg.http_port}/netftapi2.xml",
-                                        timeout=0.5) as resp:
-                root = SafeET.fromstring(resp.read(65536))
-            cpf, cpt = float(root.findtext("cfgcpf", "nan")), float(root.findtext("cfgcpt", "nan"))
-            fu, tu = int(root.findtext("cfgfu", "0")), int(root.findtext("cfgtu", "0"))
-        except Exception:
-            return  # no XML (another box, a firewall): the configured counts stand
-        if fu in FORCE_UNITS and tu in TORQUE_UNITS:
-            box = (cpf / FORCE_UNITS[fu][1], cpt / TORQUE_UNITS[tu][1])
-            same = all(math.isclose(a, b, rel_tol=1e-6) for a, b in zip(box, scale, strict=True))
-            if not same:
-                raise SensorError(f"the box at {self.cfg.host} is calibrated for {box[0]:g} counts/N and "
-                                  f"{box[1]:g} counts/N m, configured {scale[0]:g} and {scale[1]:g}: every "
-                                  "force would be scaled wrong")
+                     np.r_[np.asarray(s.force, float) * f, np.asarray(s.torque, float) * t],
+                     tuple(int(c) for c in s.raw_wrench))
 
     def start(self) -> AtiNetFt:
         self._check_box_calibration()
@@ -444,7 +479,14 @@ class AtiNetFt(FtSensor):
 
     def _poll(self) -> None:
         h = self._client.health()
-        if h.fault_code != self._pn.FaultCode.NONE:
+        age: float = h.last_record_age if h.last_record_age is not None else math.inf
+        if h.fault_code == self._pn.FaultCode.TIMEOUT and age < 0.9 * self._receive_timeout:
+            # pynetft reports a datagram it cannot read (an empty one) as a receive timeout; a
+            # record this fresh says the stream did not stop
+            self.stats.wrong_size += 1
+            self._fail(f"an empty or unreadable datagram from the box ({h.last_error}; the last good "
+                       f"record is {1e3 * age:.0f} ms old)")
+        elif h.fault_code != self._pn.FaultCode.NONE:
             hint = (": the stream stopped or another client took it"
                     if h.fault_code == self._pn.FaultCode.TIMEOUT else "")
             self._fail(f"{h.fault_code.value}: {h.last_error or 'the stream failed'}{hint} (last status "
@@ -454,8 +496,29 @@ class AtiNetFt(FtSensor):
             self._fail(f"{h.malformed_count} malformed RDT packet(s) (wrong size)")
 
     def bias(self) -> None:
-        """ATI's software bias: the current load becomes zero."""
+        """ATI's software bias: the current load becomes zero.
+
+        pynetft re-sends the start request, and a box that numbers the new stream from 1 then has
+        every record dropped by pynetft as out of order until the numbers pass the old ones
+        (measured: 199 of 200 in 0.2 s, pynetft 2.1.3); so if pynetft drops records and none
+        arrives in the 30 ms after the old stream's last, the client is started afresh (the bias
+        stays in the box).
+        """
+        self._restarted()
+        dropped0 = self._client.health().out_of_order_count
         self._client.bias()
+        time.sleep(0.03)  # records of the old stream still on their way are delivered meanwhile
+        with self._lock:
+            n0 = self._latest.n
+        time.sleep(0.03)
+        with self._lock:
+            flowing = self._latest.n >= n0 + 2
+        if not flowing and self._client.health().out_of_order_count > dropped0:
+            self.stats.restarts += 1
+            self._client.stop()
+            self._client = self._pn.Client(queue_size=1024, config=self._pn_config)
+            self._client.start(self._on_sample)
+            self._await_first()
 
     def close(self) -> None:
         if self._started:

@@ -125,6 +125,7 @@ class SimCell:
                             reflected_mass_kg=cfg.reflected_mass_kg,
                             servo_kp_n_per_mm=cfg.servo_kp_n_per_mm,
                             tube_present=not cfg.faults.tube_absent)
+        warm_up()  # the first cycle must not load a kernel: a peer playing a controller keeps time
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(peg, tube, scene))
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -385,6 +386,19 @@ class SimCell:
         f = R @ self.data.sensordata[self._fadr:self._fadr + 3]
         t = R @ self.data.sensordata[self._tadr:self._tadr + 3]
         return np.concatenate([f, t])
+
+
+_WARM = False
+
+
+def warm_up() -> None:
+    """Load the cell's compiled kernel (the F/T filter) now, not in its first cycle (once per
+    process): a peer playing a controller must answer its first command in time."""
+    global _WARM
+    if not _WARM:
+        sos = butter_lowpass_sos(4, 40.0, 1000.0)
+        sosfilt_block(sos, np.zeros((2, 6)), np.zeros((sos.shape[0], 2, 6)))
+        _WARM = True
 
 
 def _check_start(start_mm: tuple[float, float, float], tube: Tube) -> None:

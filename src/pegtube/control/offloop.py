@@ -1,0 +1,148 @@
+"""Work too long for a control cycle, done in another process while the loop goes on.
+
+A fit of the depth profile takes 30-100 ms, a particle filter longer, the first call of a numba
+kernel 0.3-7 s; a robot on its own clock is answered every 4-12 ms. So on such a robot the
+controller hands that work to one worker process (``python -m pegtube.control._offloop_worker``)
+and keeps commanding the robot meanwhile; its answer is used when it arrives. A thread would not
+do: numpy, scipy and numba code hold the interpreter lock for long stretches (the loop was
+measured up to 36 ms late with the arc fits in a thread).
+
+The worker is a plain subprocess with pickled jobs on its stdin and answers on its stdout, not
+``multiprocessing``: a spawned pool re-imports the user's main script in the child, which breaks
+any script without a ``__main__`` guard. It loads every kernel an episode can use before it says
+it is ready (:func:`pegtube.control.warmup.warm_kernels`). If it cannot be started, the work runs
+in a thread of this process (late cycles are then likely, and measured).
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import functools
+import os
+import pickle
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
+
+#: how long :func:`prestart` waits for the worker to load its kernels by default [s] (an empty
+#: numba cache compiles them: 5-7 s on 2 cores)
+READY_TIMEOUT_S = 60.0
+
+
+class Worker:
+    """One worker subprocess; jobs are answered in order."""
+
+    def __init__(self) -> None:
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+        self._proc = subprocess.Popen([sys.executable, "-m", "pegtube.control._offloop_worker"],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        self._pending: deque[Future[Any]] = deque()
+        self._lock = threading.Lock()
+        self.ready = threading.Event()
+        self.answered = 0
+        threading.Thread(target=self._read, name="pegtube-offloop", daemon=True).start()
+        atexit.register(self.close)
+
+    @property
+    def alive(self) -> bool:
+        return self._proc.poll() is None
+
+    def _read(self) -> None:
+        out = self._proc.stdout
+        assert out is not None
+        try:
+            while True:
+                kind, value = pickle.load(out)
+                if kind == "ready":
+                    self.ready.set()
+                    continue
+                with self._lock:
+                    fut = self._pending.popleft()
+                    self.answered += 1
+                if kind == "ok":
+                    fut.set_result(value)
+                else:
+                    fut.set_exception(value if isinstance(value, BaseException)
+                                      else RuntimeError(f"the worker process failed: {value}"))
+        except Exception:  # the worker exited (EOF) or the stream broke: fail what is pending
+            with self._lock:
+                pending, self._pending = list(self._pending), deque()
+            for fut in pending:
+                if not fut.done():
+                    fut.set_exception(RuntimeError("the worker process ended"))
+
+    def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
+        fut: Future[Any] = Future()
+        with self._lock:
+            if self._proc.poll() is not None:
+                fut.set_exception(RuntimeError("the worker process ended"))
+                return fut
+            self._pending.append(fut)
+            stdin = self._proc.stdin
+            assert stdin is not None
+            try:
+                pickle.dump((fn, args, kwargs), stdin)
+                stdin.flush()
+            except OSError as exc:
+                self._pending.pop()
+                fut.set_exception(RuntimeError(f"the worker process does not take jobs: {exc}"))
+        return fut
+
+    def close(self) -> None:
+        if self._proc.stdin is not None and not self._proc.stdin.closed:
+            with contextlib.suppress(OSError):
+                self._proc.stdin.close()
+        try:
+            self._proc.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait(timeout=2.0)
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
+
+
+@functools.lru_cache(maxsize=1)
+def worker() -> Worker | None:
+    """The worker, started on first use; None if it cannot be started."""
+    try:
+        return Worker()
+    except OSError:
+        return None
+
+
+@functools.lru_cache(maxsize=1)
+def _threads() -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="pegtube-offloop-thread")
+
+
+def prestart(wait_s: float | None = READY_TIMEOUT_S) -> bool:
+    """Start the worker now (before the link connects) and wait until it has loaded its kernels.
+
+    Returns whether it is ready (False: not within ``wait_s``, or it cannot be started; jobs then
+    wait for it, or run in a thread).
+    """
+    w = worker()
+    if w is None:
+        return False
+    if wait_s is None:
+        return w.ready.is_set()
+    t_end = time.monotonic() + wait_s
+    while not w.ready.wait(0.05):
+        if not w.alive or time.monotonic() > t_end:
+            return False
+    return True
+
+
+def submit(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
+    """``fn(*args, **kwargs)`` off the control loop: in the worker process (``fn`` and its arguments
+    must pickle), or in a thread if there is no worker."""
+    w = worker()
+    if w is not None and w.alive:
+        return w.submit(fn, *args, **kwargs)
+    return _threads().submit(fn, *args, **kwargs)

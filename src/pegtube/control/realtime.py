@@ -1,0 +1,134 @@
+"""Keeping the robot's clock: how late the control loop was, and what makes it late.
+
+A real controller does not wait for pegtube. A KUKA KRC sends an RSI packet every 12 ms and
+counts every answer that misses its cycle (RSI breaks off after its ETHERNET object's Timeout,
+100 late packets by default); a UR's servo script stops the arm when the set-points stop for its
+watchdog time; a ROS 2 driver goes on publishing. So the loop measures itself on this PC's clock
+(:class:`LoopTimer`): the gap between consecutive commands sent, per episode, with the garbage
+collector's pauses, and reports it (:class:`LoopStats`) in every episode result.
+
+What makes a Python loop late is mostly work done there for the first time (a numba kernel
+loaded or compiled: 0.3-0.7 s; 5-7 s with an empty cache) or work that is long by nature (a fit:
+30-100 ms). The first is done before the link connects by :func:`pegtube.control.warmup.prepare`;
+the second runs in a worker process while the loop holds (:mod:`pegtube.control.offloop`).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+#: a gap between two commands longer than this many periods counts as a late cycle
+LATE_PERIODS = 2.0
+
+
+@dataclass(frozen=True)
+class LoopStats:
+    """How well one episode's loop kept the robot's cycle, on this PC's clock.
+
+    For a simulated cell whose clock waits for the controller the gaps are the computer's time per
+    cycle (physics and control), not a real-time figure.
+
+    Attributes:
+        period_s: the robot's cycle [s].
+        cycles: commands sent.
+        max_gap_s, p99_gap_s, median_gap_s: between consecutive commands [s] (nan: < 2 commands).
+            A gap is the wait for the robot's next state plus the loop's own work: a controller
+            that sends late makes it longer too.
+        late_cycles: gaps longer than :data:`LATE_PERIODS` periods.
+        max_work_s, p99_work_s: the loop's own time per cycle, from the robot's state in hand to
+            the next command sent [s]: what a controller waiting for the answer sees.
+        gc_max_s: the longest garbage-collector pause during the episode [s].
+        gc_collections: how many collections ran.
+    """
+
+    period_s: float
+    cycles: int = 0
+    max_gap_s: float = math.nan
+    p99_gap_s: float = math.nan
+    median_gap_s: float = math.nan
+    late_cycles: int = 0
+    max_work_s: float = math.nan
+    p99_work_s: float = math.nan
+    gc_max_s: float = 0.0
+    gc_collections: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def describe(self) -> str:
+        """One line for a summary."""
+        if self.cycles < 2:
+            return f"{self.cycles} command(s)"
+        ms = 1e3
+        return (f"{self.cycles} commands, gap median {ms * self.median_gap_s:.1f} ms, p99 "
+                f"{ms * self.p99_gap_s:.1f} ms, max {ms * self.max_gap_s:.1f} ms "
+                f"({self.max_gap_s / self.period_s:.2f} periods of {ms * self.period_s:.1f} ms), "
+                f"{self.late_cycles} over {LATE_PERIODS:g} periods; own work per cycle p99 "
+                f"{ms * self.p99_work_s:.2f} ms, max {ms * self.max_work_s:.1f} ms; longest GC pause "
+                f"{ms * self.gc_max_s:.1f} ms")
+
+
+class LoopTimer:
+    """Times the commands of one episode; :meth:`stop` gives the :class:`LoopStats`.
+
+    :meth:`tick` is called right before each command goes out, :meth:`tock` when the robot's
+    next state is in. Garbage-collector pauses are timed through :data:`gc.callbacks` while the
+    timer runs.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._times: list[float] = []
+        self._back: list[float] = []
+        self._gc_start = 0.0
+        self._gc_max = 0.0
+        self._gc_n = 0
+        self._running = False
+
+    def start(self) -> LoopTimer:
+        if not self._running:
+            gc.callbacks.append(self._on_gc)
+            self._running = True
+        return self
+
+    def tick(self) -> None:
+        self._times.append(time.perf_counter())
+
+    def tock(self) -> None:
+        self._back.append(time.perf_counter())
+
+    def _on_gc(self, phase: str, info: dict[str, Any]) -> None:
+        if phase == "start":
+            self._gc_start = time.perf_counter()
+        else:
+            self._gc_max = max(self._gc_max, time.perf_counter() - self._gc_start)
+            self._gc_n += 1
+
+    def stats(self) -> LoopStats:
+        """The figures so far."""
+        n = len(self._times)
+        if n < 2:
+            return LoopStats(self.period_s, n, gc_max_s=self._gc_max, gc_collections=self._gc_n)
+        t = np.asarray(self._times)
+        gaps = np.diff(t)
+        k = min(len(self._back), n - 1)  # each state received, to the command after it
+        work = t[1:k + 1] - np.asarray(self._back[:k]) if k else np.full(1, math.nan)
+        return LoopStats(self.period_s, n, float(gaps.max()), float(np.percentile(gaps, 99)),
+                         float(np.median(gaps)), int(np.count_nonzero(gaps > LATE_PERIODS * self.period_s)),
+                         float(work.max()), float(np.percentile(work, 99)), self._gc_max, self._gc_n)
+
+    def stop(self) -> LoopStats:
+        """Stop timing the garbage collector; the episode's figures."""
+        if self._running:
+            self._running = False
+            try:
+                gc.callbacks.remove(self._on_gc)
+            except ValueError:
+                pass
+        return self.stats()

@@ -1,0 +1,134 @@
+"""Before the link connects: everything an episode will run is loaded and run once.
+
+The first call of a numba kernel in a process loads it from numba's cache (0.3-0.7 s on 2 cores)
+or, with an empty cache (the first run after an install), compiles it (5-7 s); the first contact
+envelope of a pair of parts takes 0.7 s with it. Inside the control loop either would leave a
+robot on its own clock unanswered for tens to hundreds of cycles. :func:`prepare` does it first:
+
+* every kernel an episode can use, with the argument types it uses (:func:`warm_kernels`);
+* the contact envelopes of the first descent, for these parts and this prior;
+* the off-loop worker process, started and warmed (for work that is long by nature);
+* then the garbage collector's heap is frozen (``gc.freeze``): a full collection over what the
+  imports left (120 000 objects) took 66 ms, and it would come at a moment nobody chooses.
+
+It is idempotent and cheap the second time. ``pegtube insert`` / ``check`` and the ROS 2 action
+node call it before they connect; the robot links call the part that does not depend on the parts
+(:func:`prepare_process`) before they start answering a controller, and so does
+:meth:`pegtube.control.InsertionController.run`, for code that connected a link of its own.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+_warm = False
+_process_ready = False
+
+
+@dataclass
+class Prepared:
+    """What :func:`prepare` did and how long it took [s]."""
+
+    kernels_s: float = 0.0
+    envelopes_s: float = 0.0
+    worker_s: float = 0.0
+    worker_ready: bool = False
+    notes: list[str] = field(default_factory=list)
+
+    def describe(self) -> str:
+        w = (f"worker ready in {self.worker_s:.2f} s" if self.worker_ready
+             else "no off-loop worker: long work runs in a thread")
+        return (f"prepared: kernels {self.kernels_s:.2f} s, contact envelopes {self.envelopes_s:.2f} s, "
+                f"{w}")
+
+
+def warm_kernels() -> float:
+    """Load (or compile) every compiled kernel of an episode, in this process; seconds taken."""
+    global _warm
+    if _warm:
+        return 0.0
+    t0 = time.perf_counter()
+    from scipy.spatial.transform import Rotation
+
+    from pegtube.estimation import locate, locate_arc, synthetic_profile
+    from pegtube.estimation.force import locate_force
+    from pegtube.estimation.particle import locate_particle
+    from pegtube.estimation.profile_data import clean_profile
+    from pegtube.filters import LowPass
+    from pegtube.geometry import Peg, Tube, depth_at, depth_profile
+
+    Rotation.from_matrix(np.eye(3)).as_rotvec()
+    Rotation.from_rotvec(np.zeros(3)).as_quat()
+    LowPass(40.0, 1000.0)(np.zeros((3, 6)))
+    peg = Peg(9.42)  # any parts: the kernels are compiled for argument types, not sizes
+    tubes = (Tube(9.70, 12.65), Tube(9.70, None), Tube(9.70, 12.65, chamfer_mm=0.5))
+    rng = np.random.default_rng(0)
+    for tube in tubes:
+        depth_at(peg, tube, 7.5, np.zeros((4, 2)), 0.0)
+        depth_profile(peg, tube, 7.5, (-3.0, 1.0), step_deg=30.0)
+    depth_profile(peg, tubes[0], 7.5, (-3.0, 1.0), step_deg=30.0, model="paper")
+    tube = tubes[0]
+    s = synthetic_profile(peg, tube, 7.5, (-3.0, -2.0), rng)
+    for method in ("auto", "argmin", "cusp", "fit"):
+        locate(s.alpha_deg, s.depth_mm, peg, tube, 7.5, method)
+    locate(s.alpha_deg, s.depth_mm, peg, tube, 7.5, "auto", fit_tube_tilt=True, max_offset_mm=14.0)
+    locate(s.alpha_deg, s.depth_mm, peg, tubes[1], 7.5, "auto")
+    locate(s.alpha_deg, s.depth_mm, peg, tubes[2], 7.5, "auto")
+    half = s.alpha_deg < 200.0
+    locate_arc(s.alpha_deg[half], s.depth_mm[half], peg, tube, 7.5, max_offset_mm=14.0)
+    locate_force(s.alpha_deg, s.depth_mm, 0.1)
+    clean = clean_profile(s.alpha_deg, s.depth_mm)
+    assert not isinstance(clean, str), clean
+    locate_particle(clean, peg, tube, 7.5, rng, n_particles=50, batch=4, passes=1, final_moves=1,
+                    move_samples=5)
+    _warm = True
+    return time.perf_counter() - t0
+
+
+def prepare_process() -> Prepared:
+    """What every episode on any parts needs, once per process: the kernels, the off-loop worker
+    (started and warmed), the garbage collector's heap frozen. The robot links call it before
+    they start answering a controller; :meth:`pegtube.control.InsertionController.run` too."""
+    global _process_ready
+    rep = Prepared()
+    if _process_ready:
+        rep.worker_ready = True
+        return rep
+    from pegtube.control import offloop as off
+
+    started = off.worker() is not None  # it loads its kernels on the other core meanwhile
+    rep.kernels_s = warm_kernels()
+    t0 = time.perf_counter()
+    rep.worker_ready = started and off.prestart()
+    rep.worker_s = time.perf_counter() - t0
+    gc.collect()
+    gc.freeze()
+    _process_ready = True
+    return rep
+
+
+def prepare(peg: Any, tube: Any, config: Any, *, search_radius_mm: float | None = None) -> Prepared:
+    """Load everything an episode on these parts will run, before the link connects: what
+    :func:`prepare_process` does, and the contact envelopes of the first descent (the ones a
+    re-search needs are computed off the loop when it comes).
+
+    Args:
+        peg, tube: the parts; config: the :class:`~pegtube.control.InsertionConfig`.
+        search_radius_mm: a strategy's search radius beyond the prior (the adaptive pattern's).
+    """
+    from pegtube.control.motion import cached_envelope
+
+    rep = prepare_process()
+    t0 = time.perf_counter()
+    prior = config.prior_radius_mm(peg.radius_mm)
+    radii = {prior} | ({max(prior, search_radius_mm)} if search_radius_mm is not None else set())
+    for tilt in {config.tilt_deg, 0.0}:
+        for radius in radii:
+            cached_envelope(peg, tube, tilt, round(radius, 9), config.drop_depth_mm)
+    rep.envelopes_s = time.perf_counter() - t0
+    return rep

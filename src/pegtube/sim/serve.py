@@ -1,0 +1,156 @@
+"""Play the controller of a cell file on its own clock: a simulated robot behind the real protocol.
+
+``python -m pegtube.sim.serve --config cell.toml`` builds the simulated cell with the file's parts
+and serves the file's link the way the real controller would, in its own process and on the
+wall clock: a KUKA KRC sending RSI packets every 12 ms to ``bind_host:bind_port`` and counting
+late answers against its ETHERNET Timeout; a UR controller's RTDE server on ``host:port`` running
+pegtube's URScript with its watchdog; a ROS 2 driver publishing pose and wrench on its own timer.
+With an ``[ft]`` table, an F/T box streams the cell's force on ``host:port`` too. Then run
+``pegtube insert --config cell.toml`` (not ``--dry-run``) against it, in another terminal.
+
+RSI starts when the KRL program calls RSI_ON, and from then on a KRC counts every missed answer,
+so start pegtube first; here RSI_ON is the line ``start`` on stdin (``--wait-start``), or at once.
+At the end (the controller broke off, ``--max-seconds``, or SIGTERM / Ctrl-C) ``--report`` gets
+what the controller saw: late answers, whether it broke off, its own send lateness, the true
+force at the sensor and where the peg really is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def set_realtime_priority(priority: int) -> str:
+    """Ask for SCHED_FIFO at ``priority`` for this process; what happened, in words."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        return f"real-time priority {priority} refused ({exc}); running at normal priority"
+    return f"real-time priority {priority} (SCHED_FIFO)"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pegtube.sim.serve", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", required=True, metavar="CELL.toml", help="the cell file to serve")
+    ap.add_argument("--offset", type=float, nargs=2, default=(-7.53, -7.2), metavar=("CX", "CY"),
+                    help="the simulated peg's start offset from the tube axis [mm]")
+    ap.add_argument("--start-z", type=float, default=3.0, help="start height above the tube top [mm]")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated cell")
+    ap.add_argument("--wait-start", action="store_true",
+                    help="RSI: switch RSI on when the line 'start' arrives on stdin (RSI_ON)")
+    ap.add_argument("--timeout-packets", type=int, default=100,
+                    help="RSI: late answers after which RSI breaks off (the ETHERNET object's Timeout)")
+    ap.add_argument("--rt-priority", type=int, default=0,
+                    help="run this controller at SCHED_FIFO priority N (a real controller has a real-time "
+                         "OS); 0: normal priority")
+    ap.add_argument("--max-seconds", type=float, default=300.0, help="stop after this long")
+    ap.add_argument("--report", metavar="FILE.json", help="write what the controller saw at the end")
+    a = ap.parse_args(argv)
+
+    from pegtube.errors import PegtubeError
+    from pegtube.robots.cellfile import load_cell
+    from pegtube.robots.kuka_rsi import RsiConfig
+    from pegtube.robots.ur_rtde import RtdeConfig
+    from pegtube.sim import SimCell
+
+    try:
+        cell = load_cell(a.config)
+        if cell.insertion.surface_z_mm not in (None, 0.0):
+            raise PegtubeError("the simulated tube's top is at z = 0: give surface_z_mm = 0 or "
+                               "touch_off = true")
+    except PegtubeError as exc:
+        print(f"pegtube.sim.serve: {exc}", file=sys.stderr)
+        return 2
+    prio = set_realtime_priority(a.rt_priority) if a.rt_priority else "normal priority"
+    sim = SimCell(cell.peg, cell.tube, (a.offset[0], a.offset[1], a.start_z), seed=a.seed)
+    peer: Any = None
+    emulator: Any = None
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    report: dict[str, Any] = {"kind": cell.kind, "priority": prio}
+    try:
+        if cell.ft is not None:
+            from pegtube.sensors import RdtSensorEmulator, sim_source
+
+            ft = cell.ft
+            scale = ft.scaling() or (1e6, 1e6)
+            emulator = RdtSensorEmulator(sim_source(sim), host=ft.host, port=ft.port, rate_hz=ft.rate_hz,
+                                         kind=ft.kind, counts_per_force=scale[0],
+                                         counts_per_torque=scale[1], seed=a.seed,
+                                         http_port=ft.http_port).start()
+        link = cell.robot
+        if isinstance(link, RsiConfig):
+            from pegtube.robots.rsi_peer import RsiControllerEmulator
+
+            peer = RsiControllerEmulator(sim, (link.bind_host, link.bind_port), link.vertical_abc_deg,
+                                         mode=link.mode, sentype=link.sentype, realtime=True,
+                                         send_ft=link.force_tag is not None,
+                                         timeout_packets=a.timeout_packets)
+            print(f"kuka-rsi controller ready ({prio}): RSI will send to {link.bind_host}:{link.bind_port}"
+                  + (" after 'start' on stdin" if a.wait_start else ""), flush=True)
+            if a.wait_start and sys.stdin.readline().strip() != "start":
+                return 0
+            peer.start()
+        elif isinstance(link, RtdeConfig):
+            from pegtube.robots.rtde_peer import RtdeControllerEmulator
+
+            peer = RtdeControllerEmulator(sim, link.vertical_rotvec, host=link.host, port=link.port).start()
+            print(f"ur-rtde controller ready ({prio}): RTDE on {link.host}:{link.port}", flush=True)
+        else:
+            from pegtube.robots.ros2_peer import Ros2CellNode
+
+            peer = Ros2CellNode(sim, link, lockstep=False).start(a.max_seconds)
+            print(f"ros2 driver ready ({prio}): {link.pose_topic}, {link.wrench_topic}", flush=True)
+        t_end = time.monotonic() + a.max_seconds
+        while not stop.is_set() and time.monotonic() < t_end:
+            if getattr(peer, "error", None) is not None:
+                break
+            thread = getattr(peer, "_thread", None)
+            if thread is not None and not thread.is_alive():
+                break
+            stop.wait(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if peer is not None:
+            peer.stop()
+        if emulator is not None:
+            emulator.stop()
+        x, y, z = sim.tcp_in_tube_mm()
+        report.update({
+            "error": None if getattr(peer, "error", None) is None else str(peer.error),
+            "robot_time_s": sim.time_s(),
+            "peak_true_force_n": sim.peak_true_force_n,
+            "truly_inserted": bool(z < -0.5 * cell.insertion.insert_depth_mm
+                                   and math.hypot(x, y) < cell.tube.inner_radius_mm),
+            "tcp_in_tube_mm": [float(v) for v in (x, y, z)],
+        })
+        if cell.kind == "kuka-rsi" and peer is not None:
+            d = np.asarray(peer.answer_delays_s) if peer.answer_delays_s else np.zeros(1)
+            report.update({"packets": peer.packets, "late": peer.delay, "broke_off": peer.error is not None,
+                           "send_late": peer.send_late, "worst_send_late_s": peer.worst_send_late_s,
+                           "answer_delay_max_s": float(d.max()),
+                           "answer_delay_p99_s": float(np.percentile(d, 99))})
+        elif cell.kind == "ur-rtde" and peer is not None:
+            report.update({"packages": peer.packages, "script_state": peer.script_state,
+                           "watchdog_stops": int(peer.script_state == "stopped"),
+                           "max_input_gap_s": getattr(peer, "max_input_gap_s", math.nan)})
+        if a.report:
+            Path(a.report).write_text(json.dumps(report, indent=1))
+    return 1 if report.get("error") else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""A full episode against a controller on its own clock, each side in a fresh process.
+
+:func:`run_wallclock` starts the controller (``python -m pegtube.sim.serve``: the simulated cell
+behind the real protocol, on the wall clock) and then ``pegtube insert --config`` against it, the
+way a user brings up a cell, optionally with CPU-bound processes beside them and with an empty
+numba cache (the first run after an install). It returns what both sides saw: the episode's
+result (with the loop's command gaps) and the controller's report (late answers, a break-off,
+the true force). ``benchmarks/loop_gaps.py`` prints it for every link; the tests require no gap
+over two periods and no break-off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+#: a CPU-bound process (what the tests put beside the episode)
+HOG = "while True: pass"
+
+
+@contextlib.contextmanager
+def cpu_hogs(n: int) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """``n`` CPU-bound processes for the duration of the block."""
+    procs = [subprocess.Popen([sys.executable, "-c", HOG]) for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait(timeout=5)
+
+
+def _wait_line(proc: subprocess.Popen[str], needle: str, deadline: float, what: str) -> str:
+    """Read ``proc``'s stdout until a line containing ``needle``."""
+    assert proc.stdout is not None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"{what} ended before saying {needle!r} (exit {proc.poll()})")
+        if needle in line:
+            return line
+    raise RuntimeError(f"{what} did not say {needle!r} in time")
+
+
+def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = False,
+                  offset_mm: tuple[float, float] = (-7.53, -7.2), seed: int = 0,
+                  peer_rt_priority: int = 0, env: dict[str, str] | None = None,
+                  timeout_s: float = 240.0, workdir: str | Path | None = None) -> dict[str, Any]:
+    """One episode through the cell file's link against its controller on the wall clock.
+
+    Args:
+        cell_toml: a cell file (surface_z_mm = 0 or touch_off; the addresses on 127.0.0.1).
+        hogs: CPU-bound processes running beside both sides.
+        cold_cache: give ``pegtube insert`` an empty numba cache (``NUMBA_CACHE_DIR``).
+        peer_rt_priority: SCHED_FIFO priority of the controller (a real one has a real-time OS).
+        env: extra environment for both processes (ROS_DOMAIN_ID, ...).
+
+    Returns:
+        ``{"insert": episode result (dict), "peer": controller report, "stdout", "stderr" and
+        "returncode": pegtube's}``.
+    """
+    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
+        report = Path(tmp, "peer.json")
+        base_env = {**os.environ, **(env or {})}
+        peer_cmd = [sys.executable, "-m", "pegtube.sim.serve", "--config", str(cell_toml), "--wait-start",
+                    "--report", str(report), "--max-seconds", str(timeout_s), "--seed", str(seed),
+                    "--offset", str(offset_mm[0]), str(offset_mm[1])]
+        if peer_rt_priority:
+            peer_cmd += ["--rt-priority", str(peer_rt_priority)]
+        ins_env = dict(base_env)
+        if cold_cache:
+            ins_env["NUMBA_CACHE_DIR"] = str(Path(tmp, "numba-cache"))
+        res, out, err = Path(tmp, "insert.json"), Path(tmp, "insert.out"), Path(tmp, "insert.err")
+        deadline = time.monotonic() + timeout_s
+        with cpu_hogs(hogs):
+            peer = subprocess.Popen(peer_cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                    env=base_env)
+            try:
+                _wait_line(peer, "ready", deadline, "the controller")
+                with open(out, "w") as fo, open(err, "w") as fe:
+                    ins = subprocess.Popen([sys.executable, "-m", "pegtube.cli", "insert", "--config",
+                                            str(cell_toml), "--save", str(res)], stdout=fo, stderr=fe,
+                                           env=ins_env)
+                    while "connecting to the" not in out.read_text():  # bound and listening
+                        if ins.poll() is not None or time.monotonic() > deadline:
+                            break
+                        time.sleep(0.02)
+                    assert peer.stdin is not None
+                    peer.stdin.write("start\n")  # RSI_ON (the other links ignore it)
+                    peer.stdin.flush()
+                    ins.wait(timeout=max(1.0, deadline - time.monotonic()))
+            finally:
+                if peer.poll() is None:
+                    peer.terminate()
+                try:
+                    peer.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    peer.kill()
+                    peer.wait(timeout=5)
+        return {"insert": json.loads(res.read_text()) if res.exists() else {},
+                "peer": json.loads(report.read_text()) if report.exists() else {},
+                "stdout": out.read_text(), "stderr": err.read_text(), "returncode": ins.returncode}
