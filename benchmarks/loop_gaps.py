@@ -55,7 +55,10 @@ def main() -> None:
     ap.add_argument("--hogs", nargs="+", type=int, default=[0, 2], help="CPU-bound processes beside")
     ap.add_argument("--cold", action="store_true", help="also with an empty numba cache")
     ap.add_argument("--repeat", type=int, default=1)
-    ap.add_argument("--peer-rt-priority", type=int, default=0)
+    ap.add_argument("--peer-rt-priority", type=int, default=0,
+                    help="the controller's SCHED_FIFO priority (0: normal)")
+    ap.add_argument("--rt-priority", type=int, default=None,
+                    help="pegtube insert --rt-priority (default: its own, 50; 0: normal priority)")
     a = ap.parse_args()
     print(machine_line())
     print("link      hogs cache  outcome   gap max  p99  (periods of 12 ms)  >2 periods  own work max   "
@@ -68,7 +71,8 @@ def main() -> None:
                 for cold in ([False, True] if a.cold else [False]):
                     for _ in range(a.repeat):
                         r = run_wallclock(cell, hogs=hogs, cold_cache=cold, env=ros_env(folder),
-                                          peer_rt_priority=a.peer_rt_priority, workdir=folder)
+                                          peer_rt_priority=a.peer_rt_priority,
+                                          rt_priority=a.rt_priority, workdir=folder)
                         ins, peer, loop = r["insert"], r["peer"], r["insert"].get("loop") or {}
                         if not loop:
                             print(f"{link:9s} {hogs:4d} {'cold' if cold else 'warm':5s}  no result: "
@@ -76,7 +80,11 @@ def main() -> None:
                             continue
                         p = loop["period_s"]
                         if link == "kuka-rsi":
-                            saw = f"{peer.get('late', '?')} late answers, broke off: {peer.get('broke_off')}"
+                            saw = (f"{peer.get('late', '?')} late answers (answer delay max "
+                                   f"{1e3 * peer.get('answer_delay_max_s', 0):.1f} ms), broke off: "
+                                   f"{peer.get('broke_off')}; its own sends late > 3 ms: "
+                                   f"{peer.get('send_late')}, worst "
+                                   f"{1e3 * peer.get('worst_send_late_s', 0):.1f} ms")
                         elif link == "ur-rtde":
                             gap = 1e3 * peer.get("max_input_gap_s", float("nan"))
                             stops = peer.get("watchdog_stops")
@@ -87,7 +95,8 @@ def main() -> None:
                         print(f"{link:9s} {hogs:4d} {'cold' if cold else 'warm':5s}  {ok:9s} "
                               f"{1e3 * loop['max_gap_s']:5.1f} {1e3 * loop['p99_gap_s']:5.1f} ms "
                               f"({loop['max_gap_s'] / p:4.2f} / {loop['p99_gap_s'] / p:4.2f})     "
-                              f"{loop['late_cycles']:5d}      {1e3 * loop['max_work_s']:5.1f} ms     {saw}")
+                              f"{loop['late_cycles']:5d}      {1e3 * loop['max_work_s']:5.1f} ms "
+                              f"({loop['worst_work_phase']})  {saw}", flush=True)
 
 
 if __name__ == "__main__":

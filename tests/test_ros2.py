@@ -380,3 +380,36 @@ def test_a_goal_may_tighten_the_cells_limits_never_loosen_them():
     assert tight.insertion.safety.force_limit_n == 30.0 and tight.insertion.safety.workspace_radius_mm == 30.0
     plain = cell_from_goal(GOAL_TOML, CFG, node)  # no [search.safety]: the node's limits
     assert plain.insertion.safety == node
+
+
+def test_an_impostor_present_before_connect_is_refused_before_anything_moves():
+    """Counting publishers at connect raced DDS discovery: a second pose publisher present before
+    connect went unseen in 4 of 6 runs, and the peg tilted and moved on its pose for up to 1.4 s.
+    The link pins the first publisher, lets discovery settle and counts again before moving: 20
+    times in a row, the impostor is refused and the robot is never sent a moving target."""
+    from pegtube.robots.ros2 import Ros2Error
+
+    node = cell_node()
+    refused_at = []
+    try:
+        for _ in range(20):
+            imp = Impostor()  # present before connect, no time for discovery
+            try:
+                try:
+                    robot = Ros2Robot(CFG)
+                except Ros2Error as exc:
+                    refused_at.append(("connect", str(exc)))
+                    continue
+                with robot:
+                    res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
+                refused_at.append(("episode", res.outcome))
+                assert not res.success and res.fault == "robot-error", res.outcome
+                tr = res.trace
+                assert max(tr["tilt_deg"], default=0.0) < 0.01  # never tilted
+                assert np.ptp(tr["z_mm"]) < 0.05 if tr["z_mm"] else True  # never moved
+            finally:
+                imp.close()
+    finally:
+        node.close()
+    assert len(refused_at) == 20
+    assert all("second publisher" in why or "2 publishers" in why for _, why in refused_at), refused_at

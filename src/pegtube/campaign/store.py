@@ -32,7 +32,7 @@ from pegtube.errors import PegtubeError
 _BOOL = {"True": True, "False": False, "true": True, "false": False}
 _BOOL_COLUMNS = {"ideal", "success", "reported_success", "truly_inserted", "false_success",
                  "entered_without_touching"}
-_INT_COLUMNS = {"trial", "seed", "searches", "loop_late_cycles"}
+_INT_COLUMNS = {"trial", "seed", "searches"}
 _TEXT_COLUMNS = {"strategy", "fault", "method", "outcome", "fault_kind"}
 
 

@@ -47,6 +47,9 @@ def _link_args(p: argparse.ArgumentParser) -> None:
     f.add_argument("--ft-counts-per-force", type=positive,
                    help="counts per N (ATI: read from the box's netftapi2.xml if not given)")
     f.add_argument("--ft-counts-per-torque", type=positive, help="counts per N m (as above)")
+    p.add_argument("--rt-priority", type=nonneg_int, default=50, metavar="N",
+                   help="run the control loop at SCHED_FIFO priority N, as ros2_control does (0: normal "
+                        "priority; refused without the privilege, with a note)")
     d = p.add_argument_group("dry run")
     d.add_argument("--dry-run", action="store_true",
                    help="talk the real protocol on 127.0.0.1 to pegtube's controller peer driving the "
@@ -194,6 +197,15 @@ def prepare_link(cell: Any, args: argparse.Namespace) -> None:
     say(args, rep.describe())
 
 
+def loop_priority(cell: Any, args: argparse.Namespace) -> str:
+    """Give the control loop its real-time priority (``--rt-priority``), before the link starts its
+    threads: a ROS 2 link's DDS threads hand the loop its messages, so they inherit it; the other
+    links' data come through the kernel, and what starts later runs at normal priority."""
+    from pegtube.control.realtime import set_realtime_priority
+
+    return set_realtime_priority(args.rt_priority, reset_on_fork=cell.kind != "ros2")
+
+
 def describe_link(cell: Any) -> str:
     """Where the link listens or connects, in words."""
     r = cell.robot
@@ -216,6 +228,8 @@ def cmd_insert(args: argparse.Namespace) -> int:
 
         require_mujoco()
     prepare_link(cell, args)
+    if not (args.dry_run and cell.ft is None):  # a lock-step dry run keeps no clock
+        say(args, f"control loop: {loop_priority(cell, args)}")
     where = "dry run: on 127.0.0.1 against the simulated cell" if args.dry_run else describe_link(cell)
     say(args, f"connecting to the {cell.kind} link ({where})")
     try:
@@ -262,6 +276,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
         require_mujoco()
     prepare_link(cell, args)
+    if not (args.dry_run and cell.ft is None):
+        say(args, f"control loop: {loop_priority(cell, args)}")
     try:
         with open_robot(cell, dry_run=args.dry_run, dry_run_offset_mm=tuple(args.dry_run_offset),
                         seed=args.seed) as robot:

@@ -8,13 +8,23 @@ every kernel an episode can use, writes ``("ready", None)``, then reads pickled
 
 from __future__ import annotations
 
+import os
 import pickle
 import sys
+
+#: the worker's niceness: it must never take the CPU from the control loop (with two CPU-bound
+#: processes beside them on 2 cores, a fit at the loop's priority left it 38 ms without a command;
+#: at nice 10 the fit takes longer and the loop holds the robot meanwhile)
+WORKER_NICE = 10
 
 
 def main() -> int:
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # a stray print must not corrupt the result stream
+    try:
+        os.nice(WORKER_NICE)
+    except OSError:
+        pass
     from pegtube.control.warmup import warm_kernels
 
     warm_kernels()

@@ -351,7 +351,7 @@ class MotionLayer:
         self.robot.command(target)
         self.tracking.commanded(target)
         self._cmd = target
-        self.timer.tick()
+        self.timer.tick(self.phase.value)
         self.robot.cycle()
         self.timer.tock()
 

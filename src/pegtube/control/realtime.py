@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import time
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -25,6 +26,30 @@ import numpy as np
 
 #: a gap between two commands longer than this many periods counts as a late cycle
 LATE_PERIODS = 2.0
+#: the control loop's default SCHED_FIFO priority (ros2_control's controller manager asks for 50)
+DEFAULT_RT_PRIORITY = 50
+
+
+def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
+    """Run the calling thread at SCHED_FIFO ``priority`` (0: leave it as it is); what happened, in words.
+
+    A loop that sleeps between a controller's messages at normal priority shares the CPU with
+    everything else: with two CPU-bound processes on two cores it was, rarely, more than two
+    cycles late. With real-time priority it is woken first. With ``reset_on_fork`` every thread
+    and process started afterwards (the off-loop worker, a sensor client's thread) runs at normal
+    priority (``SCHED_RESET_ON_FORK``, which the kernel applies to threads too). The kernel's
+    real-time throttling (95 % of each second by default) still leaves the rest to other work.
+    Refused without the privilege (``CAP_SYS_NICE``, an rtprio limit): then it says so.
+    """
+    if priority <= 0:
+        return "normal priority"
+    try:
+        policy = os.SCHED_FIFO | (getattr(os, "SCHED_RESET_ON_FORK", 0) if reset_on_fork else 0)
+        os.sched_setscheduler(0, policy, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        return (f"real-time priority {priority} refused ({exc}); running at normal priority: late cycles "
+                "are likelier on a busy PC (see docs/realtime.md)")
+    return f"real-time priority {priority} (SCHED_FIFO)"
 
 
 @dataclass(frozen=True)
@@ -45,6 +70,7 @@ class LoopStats:
             the next command sent [s]: what a controller waiting for the answer sees.
         gc_max_s: the longest garbage-collector pause during the episode [s].
         gc_collections: how many collections ran.
+        worst_gap_phase, worst_work_phase: the phase of the longest gap, of the longest work.
     """
 
     period_s: float
@@ -57,6 +83,8 @@ class LoopStats:
     p99_work_s: float = math.nan
     gc_max_s: float = 0.0
     gc_collections: int = 0
+    worst_gap_phase: str = ""
+    worst_work_phase: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -69,9 +97,9 @@ class LoopStats:
         return (f"{self.cycles} commands, gap median {ms * self.median_gap_s:.1f} ms, p99 "
                 f"{ms * self.p99_gap_s:.1f} ms, max {ms * self.max_gap_s:.1f} ms "
                 f"({self.max_gap_s / self.period_s:.2f} periods of {ms * self.period_s:.1f} ms), "
-                f"{self.late_cycles} over {LATE_PERIODS:g} periods; own work per cycle p99 "
-                f"{ms * self.p99_work_s:.2f} ms, max {ms * self.max_work_s:.1f} ms; longest GC pause "
-                f"{ms * self.gc_max_s:.1f} ms")
+                f"{self.late_cycles} over {LATE_PERIODS:g} periods (longest in {self.worst_gap_phase}); "
+                f"own work per cycle p99 {ms * self.p99_work_s:.2f} ms, max {ms * self.max_work_s:.1f} ms "
+                f"(in {self.worst_work_phase}); longest GC pause {ms * self.gc_max_s:.1f} ms")
 
 
 class LoopTimer:
@@ -86,6 +114,7 @@ class LoopTimer:
         self.period_s = period_s
         self._times: list[float] = []
         self._back: list[float] = []
+        self._phases: list[str] = []
         self._gc_start = 0.0
         self._gc_max = 0.0
         self._gc_n = 0
@@ -97,8 +126,9 @@ class LoopTimer:
             self._running = True
         return self
 
-    def tick(self) -> None:
+    def tick(self, phase: str = "") -> None:
         self._times.append(time.perf_counter())
+        self._phases.append(phase)
 
     def tock(self) -> None:
         self._back.append(time.perf_counter())
@@ -119,9 +149,11 @@ class LoopTimer:
         gaps = np.diff(t)
         k = min(len(self._back), n - 1)  # each state received, to the command after it
         work = t[1:k + 1] - np.asarray(self._back[:k]) if k else np.full(1, math.nan)
+        ph = self._phases
         return LoopStats(self.period_s, n, float(gaps.max()), float(np.percentile(gaps, 99)),
                          float(np.median(gaps)), int(np.count_nonzero(gaps > LATE_PERIODS * self.period_s)),
-                         float(work.max()), float(np.percentile(work, 99)), self._gc_max, self._gc_n)
+                         float(np.nanmax(work)), float(np.nanpercentile(work, 99)), self._gc_max, self._gc_n,
+                         ph[int(np.argmax(gaps)) + 1], ph[int(np.nanargmax(work)) + 1] if k else "")
 
     def stop(self) -> LoopStats:
         """Stop timing the garbage collector; the episode's figures."""

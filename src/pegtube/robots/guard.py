@@ -11,6 +11,8 @@ which also share how their configurations are read from a cell file (:func:`conf
 from __future__ import annotations
 
 import math
+import select
+import time
 from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
@@ -41,6 +43,36 @@ class GuardLimits:
     track_tol_deg: float = 1.0
     track_lag_cycles: int = 5
     track_cycles: int = 3
+
+
+#: how long before a controller's next message is due a link stops sleeping and polls [s]. An
+#: idle vCPU (or a laptop core in a power-saving state) woke up to 7 ms late for a blocking
+#: receive here (p99 1.6 ms); polling the last moments cut that to 0.17 ms. It costs that much of
+#: a core per cycle (1.5 ms of 12 ms).
+POLL_BEFORE_S = 0.0015
+
+
+def wait_readable(sock: Any, deadline: float, due: float | None, poll_s: float = POLL_BEFORE_S) -> bool:
+    """Wait until ``sock`` is readable or ``deadline`` passes (``time.monotonic``); True if readable.
+
+    Sleeps in ``select`` until ``poll_s`` before ``due`` (when the next message is expected), then
+    polls until it comes or ``poll_s`` after ``due``, then sleeps again.
+    """
+    while True:
+        now = time.monotonic()
+        if due is not None and due - poll_s <= now <= due + poll_s:
+            ready, _, _ = select.select([sock], [], [], 0.0)
+            if ready:
+                return True
+            if now >= deadline:
+                return False
+            continue
+        until = deadline if due is None or now > due + poll_s else min(deadline, due - poll_s)
+        ready, _, _ = select.select([sock], [], [], max(0.0, until - now))
+        if ready:
+            return True
+        if time.monotonic() >= deadline:
+            return False
 
 
 def limits_of(config: Any) -> GuardLimits:

@@ -55,7 +55,7 @@ import numpy as np
 
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of
+from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of, wait_readable
 
 AXES = ("X", "Y", "Z", "A", "B", "C")
 FT_KEYS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -353,6 +353,7 @@ class RsiRobot:
         self._closed = False
         self._bad_run = 0
         self._delay_tripped = False
+        self._last_arrival = time.monotonic()
         self.stats = LinkStats()
         self.log: list[str] = []
 
@@ -416,17 +417,25 @@ class RsiRobot:
         return self._sock.getsockname()
 
     def close(self) -> None:
-        """Answer the last packet with the stop flag (a clean end of RSI_MOVECORR), close the socket."""
+        """Answer a current packet with the stop flag (a clean end of RSI_MOVECORR), close the socket.
+
+        The controller takes an answer only within its packet's cycle, so the stop goes to the next
+        packet (waited for up to three periods), or, if none comes, to the last one.
+        """
         if self._closed:
             return
-        self._closed = True
         try:
             if self._connected and self._pkt is not None and self._peer is not None:
+                try:
+                    self._pkt = self._await(time.monotonic() + 3 * self.cfg.period_s, "no packet to stop")
+                except RsiError:
+                    pass
                 hold = np.zeros(6) if self.cfg.mode == "relative" else self._korr
                 self._sock.sendto(format_sen(hold, self._pkt.ipoc, self.cfg.sentype, self.cfg.stop_tag, True),
                                   self._peer)
         except OSError:
             pass
+        self._closed = True
         self._sock.close()
 
     # --- Robot protocol --------------------------------------------------------------------------
@@ -565,8 +574,11 @@ class RsiRobot:
                 raise RsiError(why)  # a flood of foreign or bad datagrams cannot hold us past it
             if newest is not None and drained > 1000:
                 break
-            wait = 0.0 if newest is not None else max(0.0, deadline - now)
-            ready, _, _ = select.select([self._sock], [], [], wait)
+            if newest is not None:
+                ready = bool(select.select([self._sock], [], [], 0.0)[0])
+            else:
+                due = self._last_arrival + cfg.period_s if self._connected else None
+                ready = wait_readable(self._sock, deadline, due)
             if not ready:
                 if newest is not None:
                     break
@@ -603,6 +615,7 @@ class RsiRobot:
         if self._peer is None:
             self._peer = newest_addr
         self.stats.packets += 1
+        self._last_arrival = time.monotonic()
         return newest
 
     def _from_controller(self, addr: tuple[str, int]) -> bool:

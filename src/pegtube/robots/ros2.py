@@ -361,6 +361,10 @@ class Ros2Robot:
             raise err
 
     def _spin_until(self, done: Callable[[], bool], deadline: float, why: str) -> None:
+        """Spin until ``done()``, blocking in the executor. Unlike the RSI and RTDE links it does not
+        poll near the due time: a message is handed over by DDS threads of this process, which
+        polling at real-time priority starved (measured on 2 cores: up to 3 periods between
+        commands, against 1.2 blocking, with two CPU-bound processes beside it)."""
         while not done():
             self._raise_bad()
             left = deadline - time.monotonic()

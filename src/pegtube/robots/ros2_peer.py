@@ -5,8 +5,10 @@ It publishes what a driver with a Cartesian controller publishes (the TCP pose a
 ``lockstep`` (dry runs and tests) the cell steps one control period per target received and
 publishes the state at once, stamped with the cell's clock, so that an episode through ROS 2 is the
 same episode as the simulator driven directly; before the first target it repeats the initial
-state (same stamp) so that subscribers can connect. Without ``lockstep`` it steps on a wall-clock
-timer, as a real driver does.
+state (same stamp) so that subscribers can connect. Without ``lockstep`` it steps on its own clock,
+as a real driver does: a thread that keeps the period to a fraction of a millisecond (an rclpy
+timer fires when the executor gets to it, milliseconds late), while the executor takes the
+targets.
 
 Run alone (a separate process, as a driver would be)::
 
@@ -82,11 +84,11 @@ class Ros2CellNode:
         self.node.create_subscription(PoseStamped, self.cfg.target_topic, self._on_target, qos(self.cfg))
         self.targets = 0
         self._frozen: Any = None
-        self._idle = self.node.create_timer(0.05, self._publish_state)
-        if not lockstep:
-            self._timer = self.node.create_timer(self.backend.period_s, self._step)
+        self._idle = self.node.create_timer(0.05, self._publish_state) if lockstep else None
+        self._lock = threading.Lock()  # the cell is stepped by the clock and commanded by the executor
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._clock: threading.Thread | None = None
         self.error: BaseException | None = None
 
     def _on_target(self, msg: Any) -> None:
@@ -94,7 +96,8 @@ class Ros2CellNode:
             if self._idle is not None:
                 self._idle.cancel()
                 self._idle = None
-            self.backend.command(tool_pose_from_msg(msg.pose, self._R_vert))
+            with self._lock:
+                self.backend.command(tool_pose_from_msg(msg.pose, self._R_vert))
             self.targets += 1
             if self.lockstep:
                 self._step()
@@ -103,8 +106,26 @@ class Ros2CellNode:
             self._stop.set()
 
     def _step(self) -> None:
-        self.backend.cycle()
-        self._publish_state()
+        with self._lock:
+            self.backend.cycle()
+            self._publish_state()
+
+    def _run_clock(self) -> None:
+        """The driver's own clock: one step every period, whatever the subscribers do."""
+        period = float(self.backend.period_s)
+        nxt = time.perf_counter() + period
+        try:
+            while not self._stop.is_set() and self._ctx.ok():
+                now = time.perf_counter()
+                if now < nxt - 0.002:
+                    time.sleep(nxt - 0.002 - now)
+                while time.perf_counter() < nxt:
+                    pass
+                self._step()
+                nxt = max(nxt + period, time.perf_counter() - 0.5 * period)
+        except Exception as exc:  # the cell refused: the adapter sees the pose stop coming
+            self.error = exc
+            self._stop.set()
 
     def _publish_state(self) -> None:
         t = STAMP_EPOCH_S + self.backend.time_s()
@@ -139,18 +160,26 @@ class Ros2CellNode:
     def spin(self, max_seconds: float = 600.0) -> None:
         """Serve from this thread until :meth:`stop`, an error, or ``max_seconds``."""
         deadline = time.monotonic() + max_seconds
+        self._start_clock()
         while not self._stop.is_set() and time.monotonic() < deadline and self._ctx.ok():
             self._exec.spin_once(timeout_sec=0.05)
 
     def start(self, max_seconds: float = 600.0) -> Ros2CellNode:
         self._thread = threading.Thread(target=self.spin, args=(max_seconds,), name="ros2-cell", daemon=True)
         self._thread.start()
+        self._start_clock()
         return self
+
+    def _start_clock(self) -> None:
+        if not self.lockstep and self._clock is None:
+            self._clock = threading.Thread(target=self._run_clock, name="ros2-cell-clock", daemon=True)
+            self._clock.start()
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
+        for t in (self._thread, self._clock):
+            if t is not None:
+                t.join(timeout=5.0)
         self._exec.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         if self._ctx.ok():

@@ -160,8 +160,10 @@ class RsiControllerEmulator:
             while not self._stop.is_set():
                 if self.realtime:  # the controller's clock: packet k at t0 + k period
                     now = time.perf_counter()
-                    if now < next_t:
-                        time.sleep(next_t - now)
+                    if now < next_t - 0.002:
+                        time.sleep(next_t - 0.002 - now)
+                    while time.perf_counter() < next_t:  # a KRC's clock does not wait for a wake-up
+                        pass
                     sent = time.perf_counter()
                     late_by = sent - next_t
                     if late_by > 0.25 * self.period_s:

@@ -40,7 +40,7 @@ from scipy.spatial.transform import Rotation
 
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of
+from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of, wait_readable
 from pegtube.units import m_from_mm, mm_from_m
 
 # RTDE message types (protocol version 2)
@@ -184,16 +184,21 @@ class PackageReader:
     def __init__(self, sock: socket.socket) -> None:
         self.sock, self.error = sock, RtdeError
         self.buf = b""
+        self.due: float | None = None  # when the next package is expected (time.monotonic)
 
     def _fill(self, deadline: float | None) -> bool:
         """Read what is available (waiting until ``deadline`` if nothing is); False on no data."""
-        wait = 0.0 if deadline is None else max(0.0, deadline - time.monotonic())
-        ready, _, _ = select.select([self.sock], [], [], wait)
+        if deadline is None:
+            ready = bool(select.select([self.sock], [], [], 0.0)[0])
+        else:
+            ready = wait_readable(self.sock, deadline, self.due)
         if not ready:
             return False
         try:
             chunk = self.sock.recv(65536)
-        except (ConnectionError, OSError) as exc:
+        except ConnectionResetError:
+            raise RtdeClosed("RTDE: the other side reset the connection") from None
+        except OSError as exc:
             raise self.error(f"RTDE: the connection failed: {exc}") from None
         if not chunk:
             raise RtdeClosed("RTDE: the other side closed the connection")
@@ -535,6 +540,7 @@ class RtdeRobot:
                 self.stats.skipped += 1
         self._unpack(newest)
         self.stats.packages += 1
+        self._reader.due = time.monotonic() + self.period_s
 
     def _unpack(self, body: bytes) -> None:
         if not body or body[0] != self._out_id:

@@ -186,7 +186,9 @@ class RdtSensorEmulator:
         k = 0  # records due so far
         while not self._stop.is_set():
             now = time.perf_counter()
-            self._sock.settimeout(max(1e-4, min(5e-4, t0 + k * period - now)))
+            # the simulated cell's samples are due every physics step (1 ms): 0.5 ms is close enough
+            wait = 5e-4 if self.blocks is not None else max(1e-4, min(5e-4, t0 + k * period - now))
+            self._sock.settimeout(wait)
             try:
                 data, addr = self._sock.recvfrom(64)
                 self._command(data, addr, now - t0)

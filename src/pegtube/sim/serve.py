@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import signal
 import sys
 import threading
@@ -29,15 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-
-def set_realtime_priority(priority: int) -> str:
-    """Ask for SCHED_FIFO at ``priority`` for this process; what happened, in words."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (AttributeError, OSError) as exc:
-        return f"real-time priority {priority} refused ({exc}); running at normal priority"
-    return f"real-time priority {priority} (SCHED_FIFO)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     except PegtubeError as exc:
         print(f"pegtube.sim.serve: {exc}", file=sys.stderr)
         return 2
-    prio = set_realtime_priority(a.rt_priority) if a.rt_priority else "normal priority"
+    from pegtube.control.realtime import set_realtime_priority
+
+    prio = set_realtime_priority(a.rt_priority, reset_on_fork=False)  # its threads are the controller
     sim = SimCell(cell.peg, cell.tube, (a.offset[0], a.offset[1], a.start_z), seed=a.seed)
     peer: Any = None
     emulator: Any = None

@@ -53,8 +53,9 @@ def _wait_line(proc: subprocess.Popen[str], needle: str, deadline: float, what: 
 
 def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = False,
                   offset_mm: tuple[float, float] = (-7.53, -7.2), seed: int = 0,
-                  peer_rt_priority: int = 0, env: dict[str, str] | None = None,
-                  timeout_s: float = 240.0, workdir: str | Path | None = None) -> dict[str, Any]:
+                  peer_rt_priority: int = 0, rt_priority: int | None = None,
+                  env: dict[str, str] | None = None, timeout_s: float = 240.0,
+                  workdir: str | Path | None = None) -> dict[str, Any]:
     """One episode through the cell file's link against its controller on the wall clock.
 
     Args:
@@ -62,6 +63,7 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
         hogs: CPU-bound processes running beside both sides.
         cold_cache: give ``pegtube insert`` an empty numba cache (``NUMBA_CACHE_DIR``).
         peer_rt_priority: SCHED_FIFO priority of the controller (a real one has a real-time OS).
+        rt_priority: ``pegtube insert --rt-priority`` (None: its default).
         env: extra environment for both processes (ROS_DOMAIN_ID, ...).
 
     Returns:
@@ -87,9 +89,10 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
             try:
                 _wait_line(peer, "ready", deadline, "the controller")
                 with open(out, "w") as fo, open(err, "w") as fe:
+                    prio = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
                     ins = subprocess.Popen([sys.executable, "-m", "pegtube.cli", "insert", "--config",
-                                            str(cell_toml), "--save", str(res)], stdout=fo, stderr=fe,
-                                           env=ins_env)
+                                            str(cell_toml), "--save", str(res), *prio], stdout=fo,
+                                           stderr=fe, env=ins_env)
                     while "connecting to the" not in out.read_text():  # bound and listening
                         if ins.poll() is not None or time.monotonic() > deadline:
                             break
@@ -106,6 +109,9 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
                 except subprocess.TimeoutExpired:
                     peer.kill()
                     peer.wait(timeout=5)
+                for stream in (peer.stdin, peer.stdout):
+                    if stream is not None:
+                        stream.close()
         return {"insert": json.loads(res.read_text()) if res.exists() else {},
                 "peer": json.loads(report.read_text()) if report.exists() else {},
                 "stdout": out.read_text(), "stderr": err.read_text(), "returncode": ins.returncode}

@@ -1,0 +1,124 @@
+"""The loop's timing, the off-loop worker and the warm-up, without a robot on its own clock."""
+
+import math
+import subprocess
+import sys
+import time
+
+import pytest
+
+import pegtube as pt
+from pegtube.control import InsertionConfig, InsertionController
+from pegtube.control.realtime import LoopStats, LoopTimer
+from pegtube.errors import PegtubeError
+
+PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
+
+
+def test_loop_stats_count_the_gaps_over_two_periods_and_where_they_were():
+    t = LoopTimer(0.012)
+    t._times = [0.0, 0.012, 0.024, 0.060, 0.072, 0.110]  # gaps 12, 12, 36, 12, 38 ms
+    t._back = [0.001, 0.013, 0.025, 0.061, 0.100]  # the work before the last command: 10 ms
+    t._phases = ["tare", "tare", "rotate", "rotate", "insert", "insert"]
+    s = t.stats()
+    assert s.cycles == 6 and s.late_cycles == 2 and s.max_gap_s == pytest.approx(0.038)
+    assert s.worst_gap_phase == "insert" and s.worst_work_phase == "insert"
+    assert s.max_work_s == pytest.approx(0.010) and s.median_gap_s == pytest.approx(0.012)
+    assert "2 over 2 periods" in s.describe() and "(longest in insert)" in s.describe()
+    assert LoopStats(0.012, 1).describe() == "1 command(s)" and math.isnan(LoopStats(0.012).max_gap_s)
+
+
+def test_the_timer_sees_a_garbage_collection():
+    import gc
+
+    t = LoopTimer(0.012).start()
+    gc.collect()
+    s = t.stop()
+    assert s.gc_collections >= 1 and s.gc_max_s > 0.0
+    gc.collect()
+    assert t.stop().gc_collections == s.gc_collections  # stopped: no longer counting
+
+
+def test_every_episode_result_carries_the_loops_figures():
+    from fakes import FakeRobot
+
+    res = InsertionController(FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0)), PEG, TUBE,
+                              InsertionConfig(surface_z_mm=0.0)).run()
+    loop = res.loop
+    assert res.success and loop["cycles"] == len(res.trace["time_s"])  # one command per recorded cycle
+    assert loop["period_s"] == 0.012 and loop["max_gap_s"] >= loop["median_gap_s"] > 0.0
+
+
+class SlowWallClock:
+    """A robot on its own clock (paced to the wall clock) that counts its commands."""
+
+    def __init__(self):
+        from fakes import FakeRobot
+
+        self.inner = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))
+        self.inner.simulated_time = False
+        self.cycles = 0
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def cycle(self):
+        self.inner.cycle()
+        self.cycles += 1
+        time.sleep(self.inner.period_s)
+
+
+def _slow_square(x, delay_s):
+    time.sleep(delay_s)
+    return x * x
+
+
+def _refuse(text):
+    raise PegtubeError(text)
+
+
+def test_long_work_runs_off_the_loop_while_the_robot_is_held():
+    """On a robot on its own clock, work of 0.3 s goes to the worker process while every cycle
+    commands the hold; the answer, or the exception, comes back as if the call were local."""
+    from pegtube.control.motion import MotionLayer
+
+    robot = SlowWallClock()
+    m = MotionLayer(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+    assert not m.in_place
+    m.start_episode()
+    z0 = m.commanded.z_mm
+    assert m.compute(_slow_square, 7, 0.3, what="a test job", contact=False) == 49
+    held = m.res.extra["held_cycles"]
+    assert held >= 0.3 / 0.012 * 0.5 and robot.cycles == held  # the robot was commanded meanwhile
+    assert m.commanded.z_mm == z0  # and held where it was
+    with pytest.raises(PegtubeError, match="refused in the worker"):
+        m.compute(_refuse, "refused in the worker", what="a test job", contact=False)
+
+
+def test_on_a_simulated_robot_long_work_runs_in_place():
+    from fakes import FakeRobot
+
+    from pegtube.control.motion import MotionLayer
+
+    robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))  # its clock waits for the controller
+    m = MotionLayer(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+    m.start_episode()
+    assert m.in_place and m.compute(_slow_square, 3, 0.0, what="x", contact=False) == 9
+    assert robot.commands == 0 and "held_cycles" not in m.res.extra
+
+
+def test_warm_up_loads_every_kernel_an_episode_uses_in_a_fresh_process():
+    """After prepare_process, no njit dispatcher of the geometry, the filters or the estimation is
+    left without a compiled signature: none is compiled or loaded inside the loop."""
+    code = """
+import pegtube.geometry._kernels as K, pegtube.filters as F
+from pegtube.control.warmup import prepare_process
+rep = prepare_process()
+missing = [n for mod in (K, F) for n, f in vars(mod).items()
+           if hasattr(f, "signatures") and not f.signatures and not n.startswith("_")
+           and n not in ("paper_depth", "chamfer_depth", "exact_depth")]
+print("MISSING", missing, rep.worker_ready)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "MISSING [] True" in out.stdout, out.stdout

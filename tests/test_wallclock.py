@@ -1,0 +1,60 @@
+"""Full episodes against controllers on their own clock, each side in a fresh process.
+
+``pegtube insert --config cell.toml`` runs against ``python -m pegtube.sim.serve`` (the simulated
+cell behind the link's real protocol, on the wall clock: a KRC counting late RSI answers against
+its Timeout, a UR servo script with its watchdog, a ROS 2 driver publishing on its timer), with two
+CPU-bound processes running beside both on this 2-core machine. Every peer in the other tests waits
+for pegtube; these do not, so they show what a late loop costs: no command may come more than two
+periods after the one before, and no controller may break off.
+"""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from pegtube.control.realtime import LATE_PERIODS
+from pegtube.sim.wallclock import run_wallclock
+
+PARTS = """
+[parts]
+peg_radius_mm = 9.42
+inner_radius_mm = 9.70
+outer_radius_mm = 12.65
+
+[search]
+tilt_deg = 7.5
+surface_z_mm = 0.0
+"""
+ROBOT = {
+    "kuka-rsi": '[robot]\nkind = "kuka-rsi"\nbind_host = "127.0.0.1"\nbind_port = {port}\n',
+    "ur-rtde": ('[robot]\nkind = "ur-rtde"\nhost = "127.0.0.1"\nport = {port}\n'
+                'frequency_hz = 83.333333333333\n'),
+    "ros2": '[robot]\nkind = "ros2"\nrate_hz = 83.333333333333\n',
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("link", list(ROBOT))
+def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(link, tmp_path):
+    cell = tmp_path / "cell.toml"
+    cell.write_text(ROBOT[link].format(port=49500 + os.getpid() % 400) + PARTS)
+    env = {"ROS_DOMAIN_ID": str(100 + os.getpid() % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "ROS_LOG_DIR": str(tmp_path / "roslog")}
+    # the KUKA link also with an empty numba cache: the first run after an install compiles
+    # the controller at real-time priority, as a real one has a real-time OS: what is measured is
+    # pegtube, at normal priority, against two CPU-bound processes on two cores
+    r = run_wallclock(cell, hogs=2, cold_cache=link == "kuka-rsi", env=env, workdir=Path(tmp_path),
+                      peer_rt_priority=50)
+    ins, peer = r["insert"], r["peer"]
+    assert ins, r["stderr"]
+    loop = ins["loop"]
+    assert ins["success"] and ins["evidence"]["proven"], ins["outcome"]
+    assert peer["truly_inserted"] and peer["error"] is None, peer
+    assert loop["late_cycles"] == 0, loop  # no gap over two periods
+    assert loop["max_gap_s"] <= LATE_PERIODS * loop["period_s"], loop
+    if link == "kuka-rsi":
+        assert not peer["broke_off"] and peer["late"] < 100, peer
+    if link == "ur-rtde":
+        assert peer["watchdog_stops"] == 0 and peer["script_state"] == "servoing", peer
+    assert "connecting to the" in r["stdout"] and "prepared:" in r["stdout"]
