@@ -18,7 +18,7 @@ PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 def test_loop_stats_count_the_gaps_over_two_periods_and_where_they_were():
     t = LoopTimer(0.012)
     t._times = [0.0, 0.012, 0.024, 0.060, 0.072, 0.110]  # gaps 12, 12, 36, 12, 38 ms
-    t._back = [0.001, 0.013, 0.025, 0.061, 0.100]  # the work before the last command: 10 ms
+    t._back = [0.011, 0.023, 0.059, 0.071, 0.100]  # 1 ms of work a cycle, 10 ms before the last
     t._phases = ["tare", "tare", "rotate", "rotate", "insert", "insert"]
     s = t.stats()
     assert s.cycles == 6 and s.late_cycles == 2 and s.max_gap_s == pytest.approx(0.038)
@@ -97,7 +97,6 @@ def test_long_work_runs_off_the_loop_while_the_robot_is_held():
 
 def test_on_a_simulated_robot_long_work_runs_in_place():
     from fakes import FakeRobot
-
     from pegtube.control.motion import MotionLayer
 
     robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))  # its clock waits for the controller
@@ -108,15 +107,22 @@ def test_on_a_simulated_robot_long_work_runs_in_place():
 
 
 def test_warm_up_loads_every_kernel_an_episode_uses_in_a_fresh_process():
-    """After prepare_process, no njit dispatcher of the geometry, the filters or the estimation is
-    left without a compiled signature: none is compiled or loaded inside the loop."""
-    code = """
+    """After prepare_process, every compiled kernel that Python code of an episode calls (the
+    geometry's entry points, whichever the parts, and the F/T filter) has its signature loaded:
+    none is compiled or loaded inside the loop. Kernels called only from other kernels are compiled
+    into them."""
+    import re
+    from pathlib import Path
+
+    profile = (Path(pt.__file__).parent / "geometry" / "profile.py").read_text()
+    entry = sorted(set(re.findall(r"K\.(\w+_many\w*)\(", profile)))
+    assert entry == ["chamfer_depth_many", "exact_depth_many", "exact_depth_many_tilts", "paper_depth_many"]
+    code = f"""
 import pegtube.geometry._kernels as K, pegtube.filters as F
 from pegtube.control.warmup import prepare_process
 rep = prepare_process()
-missing = [n for mod in (K, F) for n, f in vars(mod).items()
-           if hasattr(f, "signatures") and not f.signatures and not n.startswith("_")
-           and n not in ("paper_depth", "chamfer_depth", "exact_depth")]
+missing = [n for n in {entry!r} if not getattr(K, n).signatures]
+missing += [] if F.sosfilt_block.signatures else ["sosfilt_block"]
 print("MISSING", missing, rep.worker_ready)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
