@@ -20,7 +20,7 @@ def test_the_choice_follows_the_expected_times(prior_mm, choice):
     res = run_episode(PEG, TUBE, off, tilt_deg=7.5, seed=1, strategy=make_strategy("adaptive"),
                       insertion=InsertionConfig(start_uncertainty_mm=prior_mm))
     assert res.extra["adaptive_choice"] == choice
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
     # the expected times the choice came from, recomputed independently: pi R^2 / (3 p v) for the
     # spiral (p = 1.5 c, v = min(2c / 72 ms, the budget's 3.46 mm/s)), rotation + straighten + 1.5 s
     c = 0.28
@@ -37,7 +37,7 @@ def test_a_missed_spiral_is_followed_by_the_depth_search():
 
     res = run_episode(PEG, TUBE, (-4.0, 3.0), tilt_deg=7.5, seed=2, strategy=make_strategy("adaptive"),
                       insertion=InsertionConfig(start_uncertainty_mm=1.5))
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
     assert res.searches == 2
     assert {p.name for p in res.phases} >= {"spiral", "rotate"}
 
@@ -104,7 +104,7 @@ def test_beyond_the_reach_of_one_depth_search_the_ring_finds_the_hole():
                       strategy=make_strategy("adaptive"), insertion=ins)
     assert res.extra["adaptive_choice"] == "depth + pattern"
     assert res.extra["pattern_points"] >= 1 and res.searches >= 2
-    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
     assert res.extra["peak_true_force_n"] < 30.0
 
 
@@ -150,7 +150,7 @@ def test_a_gaussian_prior_expects_the_spiral_sooner(insertion, choice):
     res = run_episode(PEG, TUBE, (0.8, -0.6), tilt_deg=7.5, seed=4, strategy=make_strategy("adaptive"),
                       insertion=cfg)
     assert res.extra["adaptive_choice"] == choice
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
 
 
 def test_a_profile_without_a_hole_edge_is_no_estimate_and_the_pattern_goes_on():
@@ -166,5 +166,5 @@ def test_a_profile_without_a_hole_edge_is_no_estimate_and_the_pattern_goes_on():
     res = run_episode(peg, plate, (0.23512833438024797, -4.464436677841774), tilt_deg=7.5, seed=1600580276,
                       cell=CellConfig(friction=0.3), strategy=make_strategy("adaptive"), insertion=ins)
     assert any("the profile shows no hole edge" in line for line in res.log)
-    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
     assert res.extra["peak_true_force_n"] < 20.0

@@ -87,7 +87,7 @@ def test_a_confident_partial_turn_inserts_with_proof_in_less_robot_time():
                        insertion=InsertionConfig(rotation_time_s=3.0))
     part = run_episode(PEG, TUBE, off, tilt_deg=7.5, seed=5, cell=CellConfig(friction=0.3),
                        insertion=InsertionConfig(rotation_time_s=3.0, rotation_stop="confident"))
-    assert full.success and part.success and part.evidence["proven"] and part.extra["truly_inserted"]
+    assert full.success and part.success and part.evidence.proven and part.extra["truly_inserted"]
     assert 120.0 <= part.extra["rotation_arc_deg"] < 360.0
     assert part.estimate["method"] == "arc:fit"
     assert math.dist(part.estimate["offset_mm"], off) < 0.15
@@ -135,7 +135,7 @@ def test_on_a_real_time_robot_the_arc_is_fitted_in_another_process_while_the_tur
     cfg = InsertionConfig(rotation_time_s=6.0, surface_z_mm=0.0, rotation_stop="confident")
     res = InsertionController(robot, PEG, TUBE, cfg).run()
     worker = offloop.worker()
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
     assert worker is not None and worker.alive and worker.answered >= res.extra["arc_fits"] >= 1
     assert res.extra["rotation_arc_deg"] < 360.0 and res.estimate["method"] == "arc:fit"
 

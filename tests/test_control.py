@@ -19,7 +19,7 @@ from pegtube.control import (
     SafetyConfig,
     ToolPose,
 )
-from pegtube.control.motion import PHASE_IDS
+from pegtube.control.phase import PHASE_IDS
 from pegtube.sim.faults import Faults, FaultyRobot
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
@@ -49,12 +49,13 @@ def test_nominal_search_and_insert_beyond_the_safe_offset_with_evidence():
     assert names == ["tare", "approach", "tare", "descend", "settle", "rotate", "locate", "straighten",
                      "advance", "insert", "verify"]
     ev = res.evidence
-    lo, hi = ev["surface_contact"]["expected_mm"]
-    assert lo <= ev["surface_contact"]["height_mm"] <= hi + 1e-9
-    assert ev["depth_below_surface_mm"] >= CFG.insert_depth_mm - 0.1
-    assert ev["walls"]["ok"] and ev["proven"]
+    assert ev.surface_contact is not None and ev.walls is not None
+    lo, hi = ev.surface_contact.expected_mm
+    assert lo <= ev.surface_contact.height_mm <= hi + 1e-9
+    assert ev.depth_below_surface_mm is not None and ev.depth_below_surface_mm >= CFG.insert_depth_mm - 0.1
+    assert ev.walls.ok and ev.proven
     # two walls, 2 x 0.28 mm apart plus the deflection at the 2 N threshold (50 N/mm: 0.04 mm a side)
-    assert ev["walls"]["span_mm"] == pytest.approx(0.56 + 0.08, abs=0.08)
+    assert ev.walls.span_mm == pytest.approx(0.56 + 0.08, abs=0.08)
     assert len(res.profile["alpha_deg"]) == round(3.0 / robot.period_s)
     assert json.loads(json.dumps(res.to_dict()))["success"] is True
     assert ctrl.known_hole_xy_mm is not None
@@ -78,7 +79,7 @@ def test_remembered_hole_is_used_for_the_next_peg_and_rechecked_with_a_guarded_m
     robot.pose = ToolPose(5.0, 4.0, 3.0)  # the next peg, picked up elsewhere
     second = ctrl.run()
     assert second.success and second.used_known_hole and second.searches == 0, second.outcome
-    assert second.evidence["walls"]["ok"]
+    assert second.evidence.walls.ok
     # a wrong memory: the guarded move hits the surface and the search runs instead
     ctrl.known_hole_xy_mm = (4.0, 4.0)
     robot.pose = ToolPose(5.0, 4.0, 3.0)
@@ -94,8 +95,8 @@ def test_peg_that_enters_without_touching_is_inserted_only_with_the_walls_as_evi
     res = InsertionController(robot, PEG, loose, CFG).run()
     assert res.success and res.entered_without_touching and res.searches == 0, res.outcome
     assert "rotate" not in [p.name for p in res.phases]
-    assert res.evidence["walls"]["span_mm"] == pytest.approx(2 * (10.5 - 9.42) + 0.08, abs=0.1)
-    assert "surface_contact" not in res.evidence and "entered without touching" in res.outcome
+    assert res.evidence.walls.span_mm == pytest.approx(2 * (10.5 - 9.42) + 0.08, abs=0.1)
+    assert res.evidence.surface_contact is None and "entered without touching" in res.outcome
 
 
 def test_touch_off_finds_the_surface_when_it_is_not_given():
@@ -103,8 +104,8 @@ def test_touch_off_finds_the_surface_when_it_is_not_given():
     ctrl, res = run(robot, InsertionConfig(rotation_time_s=3.0))  # surface_z_mm=None
     assert res.success, res.outcome
     assert "touch-off" in [p.name for p in res.phases]
-    assert res.evidence["touch_off_surface_z_mm"] == pytest.approx(0.0, abs=0.05)
-    assert ctrl.motion.surface_z_mm == pytest.approx(0.0, abs=0.05)
+    assert res.evidence.touch_off_surface_z_mm == pytest.approx(0.0, abs=0.05)
+    assert ctrl.motion.state.surface_z_mm == pytest.approx(0.0, abs=0.05)
     assert robot.peak_true_force_n < BUDGET_N
 
 
@@ -262,7 +263,7 @@ def test_the_force_loop_bound_is_real_in_the_simulated_cell():
     """Inside the bound (B = 1.5 > 1.2 N s/mm) the rim is held at a steady 5 N; beyond it (B = 0.8,
     checked with the guard bypassed) the loop rings and the true force more than doubles
     (measured: 17.4 N against 43.0 N; 39 N already at B = 1.2)."""
-    from pegtube.control.motion import PHASE_IDS
+    from pegtube.control.phase import PHASE_IDS
     from pegtube.control.safety import ForceBudget
     from pegtube.sim import run_episode
 
@@ -300,7 +301,7 @@ def test_stepping_off_a_burr_on_the_face_is_not_the_hole():
     fake = FakeRobot(PEG, TUBE, FIG5, burr=(5.0, 6.5, 0.12))
     ctrl, res = run(fake)
     assert res.success, res.outcome
-    xy = res.evidence["hole_found"]["xy_mm"]
+    xy = res.evidence.hole_found.xy_mm
     assert math.hypot(*xy) < TUBE.inner_radius_mm - PEG.radius_mm + 0.05
     low = [f for f, ph in zip(res.trace["fz_filtered_n"], res.trace["phase"], strict=True)
            if ph == PHASE_IDS["advance"] and f < CFG.drop_force_frac * CFG.contact_force_n]
@@ -319,15 +320,15 @@ def _advance_speeds_mm_s(res):
 def test_the_advance_moves_fast_only_toward_a_confident_estimate(monkeypatch, confidence, fast):
     """Fast across the face toward the fitted position only if the estimate is trusted: a wrong
     one's path can cross the hole, where the peg drops in and meets the far wall at that speed."""
-    import pegtube.control.strategies as strategies
+    import pegtube.control.strategies.depth as depth
 
-    real = strategies.locate
+    real = depth.locate
 
     def with_confidence(*a, **kw):
         est = real(*a, **kw)
         return pt.HoleEstimate(**{**est.__dict__, "confidence": confidence})
 
-    monkeypatch.setattr(strategies, "locate", with_confidence)
+    monkeypatch.setattr(depth, "locate", with_confidence)
     _, res = run(FakeRobot(PEG, TUBE, FIG5))
     assert res.success, res.outcome
     top = float(np.max(_advance_speeds_mm_s(res)))
@@ -355,8 +356,8 @@ def test_a_fast_descent_moves_at_the_descent_speed_in_free_space_and_touches_dow
     assert slow_v == pytest.approx(CFG.contact_force_n / CFG.admittance_damping_n_s_per_mm, rel=0.05)
     assert fast_v == pytest.approx(3.4, rel=0.02) and fast_t < 0.7 * slow_t
     assert fast_res.success and fast_res.peak_force_n < BUDGET_N
-    lo, hi = fast_res.evidence["surface_contact"]["expected_mm"]
-    assert lo - 0.05 <= fast_res.evidence["surface_contact"]["height_mm"] <= hi + 0.05
+    lo, hi = fast_res.evidence.surface_contact.expected_mm
+    assert lo - 0.05 <= fast_res.evidence.surface_contact.height_mm <= hi + 0.05
 
 
 PROVE_IN = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, prove_while_inserting=True)
@@ -369,11 +370,12 @@ def test_walls_probed_during_the_insertion_are_the_same_proof_in_less_time():
     fake = FakeRobot(PEG, TUBE, FIG5)
     _, during = run(fake, PROVE_IN)
     assert after.success and during.success, (after.outcome, during.outcome)
-    a, d = after.evidence["walls"], during.evidence["walls"]
-    assert d["during_insertion"] and "during_insertion" not in a and during.evidence["proven"]
-    assert d["span_mm"] == pytest.approx(a["span_mm"], abs=0.03)
-    assert d["chord_mm"] == pytest.approx(a["chord_mm"], abs=0.03)
-    assert during.evidence["depth_below_surface_mm"] >= CFG.insert_depth_mm - 0.1
+    a, d = after.evidence.walls, during.evidence.walls
+    assert d is not None and a is not None
+    assert d.during_insertion and not a.during_insertion and during.evidence.proven
+    assert d.span_mm == pytest.approx(a.span_mm, abs=0.03)
+    assert d.chord_mm == pytest.approx(a.chord_mm, abs=0.03)
+    assert during.evidence.depth_below_surface_mm >= CFG.insert_depth_mm - 0.1
     assert np.hypot(*fake.xy) < TUBE.inner_radius_mm - PEG.radius_mm  # it ends centred, in the bore
     t = lambda r, *names: sum(r.phase_times_s().get(n, 0.0) for n in names)  # noqa: E731
     assert t(during, "insert", "verify") < t(after, "insert", "verify") - 0.5
@@ -390,7 +392,7 @@ def test_walls_probed_during_the_insertion_are_the_same_proof_in_less_time():
 def test_walls_probed_during_the_insertion_still_refuse_a_missing_tube():
     _, res = run(FakeRobot(PEG, TUBE, FIG5, tube_present=False), PROVE_IN)
     assert not res.success and res.fault == FaultKind.NOT_PROVEN and "no wall" in res.outcome
-    assert res.evidence["walls"]["during_insertion"] and res.evidence["walls"]["missing"]
+    assert res.evidence.walls.during_insertion and res.evidence.walls.missing
 
 
 def test_a_quick_straightening_is_slowed_only_near_the_axis():
@@ -427,5 +429,5 @@ def test_a_fault_while_the_walls_are_probed_during_the_insertion_stops_it(fault,
     shifted = {k: (v + t_insert if k.endswith("_at_s") else v) for k, v in fault.items()}
     _, res = run(FaultyRobot(fake, Faults(**shifted), seed=1), PROVE_IN)
     assert not res.success and res.fault == kind and needle in res.outcome, res.outcome
-    assert "walls" not in res.evidence and not res.evidence.get("proven")
+    assert res.evidence.walls is None and not res.evidence.proven
     assert fake.peak_true_force_n < BUDGET_N

@@ -137,7 +137,7 @@ def test_a_dead_sensor_or_robot_stops_a_fast_descent_within_the_budget(name, kin
 def test_walls_probed_during_the_insertion_prove_it_in_the_cell_and_refuse_what_is_not_a_bore():
     fast = InsertionConfig(prove_while_inserting=True, insert_speed_mm_s=12.0)
     ok = episode(insertion=fast)
-    assert ok.success and ok.extra["truly_inserted"] and ok.evidence["walls"]["during_insertion"]
+    assert ok.success and ok.extra["truly_inserted"] and ok.evidence.walls.during_insertion
     assert ok.phase_times_s()["verify"] < 0.05
     for res in (episode(fault_class("tube-absent"), insertion=fast),
                 episode(Faults(tube_shift_mm=(20.0, 0.0), tube_shift_at_s=9.6), insertion=fast)):

@@ -44,7 +44,7 @@ def test_a_plate_episode_inserts_beyond_the_tubes_safe_offset_with_proof():
 
     off = (-12.5, 5.0)  # 1.43 r; on the paper's tube this start is beyond the outer-rim minimum
     res = run_episode(PEG, PLATE, off, tilt_deg=7.5, seed=3)
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
     assert res.extra["truly_inserted"] and not res.extra["false_success"]
     assert abs((res.hole_direction_deg - res.true_hole_direction_deg + 180) % 360 - 180) < 3.0
     assert res.peak_force_n < 40.0
@@ -110,7 +110,7 @@ def test_the_spiral_keeps_the_true_force_in_budget_when_the_peg_drops_in():
 
     res = run_episode(PEG, PLATE, (1.3188194487361153, 2.9142542354297603), tilt_deg=7.5, seed=218479360,
                       strategy=make_strategy("spiral"))
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
     speed = [line for line in res.log if "spiral: pitch" in line]
     assert speed and float(speed[0].split("speed ")[1].split(" mm/s")[0]) <= 3.47
     assert res.extra["peak_true_force_n"] <= 50.0
@@ -138,17 +138,17 @@ def test_an_advance_beside_a_tight_hole_backs_off_and_spirals_around_the_fit(mon
     the lateral force rose to 41.5 N (the force limit stopped it). Now the advance backs off at 10 N
     and a short spiral around the fitted position finds the hole. (The controller now keeps such a
     peg vertical, since 0.16 deg is below what it resolves; the tilt is forced here to replay it.)"""
-    import pegtube.control.strategies as strategies
+    import pegtube.control.strategies.depth as depth
     from pegtube.control import InsertionConfig
     from pegtube.sim import CellConfig, run_episode
 
-    monkeypatch.setattr(strategies, "TILT_SIGNAL_MIN_MM", 0.0)
+    monkeypatch.setattr(depth, "TILT_SIGNAL_MIN_MM", 0.0)
 
     peg, plate = pt.Peg(3.993), pt.Tube.plate(4.05, 23.0)
     res = run_episode(peg, plate, (-4.214963002840549, 1.9200896769167217), tilt_deg=7.5, seed=1238692222,
                       cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=8.486))
     assert res.extra["edge_catches"] >= 1 and res.extra["local_spirals"] == 1
-    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
+    assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
     assert res.extra["peak_true_force_n"] < 20.0 and res.searches == 1
 
 
@@ -156,11 +156,11 @@ def test_a_peg_jammed_in_a_tight_bore_is_backed_out_slowly(monkeypatch):
     """NIST's 4 mm peg (0.056 mm clearance) straightened to a wrong 0.75 deg tube tilt jams 9 mm
     deep. Pulled out at the free-move speed it broke loose with 50 N at the sensor; inside the bore
     the retract now backs out at the wall-probe speed and would stop above the jam force."""
-    import pegtube.control.strategies as strategies
+    import pegtube.control.strategies.depth as depth
     from pegtube.control import InsertionConfig
     from pegtube.sim import CellConfig, run_episode
 
-    monkeypatch.setattr(strategies, "TILT_SIGNAL_MIN_MM", 0.0)  # follow the fitted tilt, as before
+    monkeypatch.setattr(depth, "TILT_SIGNAL_MIN_MM", 0.0)  # follow the fitted tilt, as before
     peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
     res = run_episode(peg, plate, (-0.3158511500942817, 0.0023266658055258313), tilt_deg=7.5,
                       seed=1712104667, cell=CellConfig(friction=0.3),

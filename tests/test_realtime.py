@@ -80,10 +80,10 @@ def _refuse(text):
 def test_long_work_runs_off_the_loop_while_the_robot_is_held():
     """On a robot on its own clock, work of 0.3 s goes to the worker process while every cycle
     commands the hold; the answer, or the exception, comes back as if the call were local."""
-    from pegtube.control.motion import MotionLayer
+    from pegtube.control.motions import Motions
 
     robot = SlowWallClock()
-    m = MotionLayer(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+    m = Motions(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
     assert not m.in_place
     m.start_episode()
     z0 = m.commanded.z_mm
@@ -97,10 +97,10 @@ def test_long_work_runs_off_the_loop_while_the_robot_is_held():
 
 def test_on_a_simulated_robot_long_work_runs_in_place():
     from fakes import FakeRobot
-    from pegtube.control.motion import MotionLayer
+    from pegtube.control.motions import Motions
 
     robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))  # its clock waits for the controller
-    m = MotionLayer(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+    m = Motions(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
     m.start_episode()
     assert m.in_place and m.compute(_slow_square, 3, 0.0, what="x", contact=False) == 9
     assert robot.commands == 0 and "held_cycles" not in m.res.extra

@@ -123,7 +123,7 @@ def test_fig5_episode_through_ros2_is_the_simulated_one():
 
     res = episode_through_ros2()
     direct = run_episode(PEG, TUBE, FIG5, seed=0)
-    assert res.success and res.evidence["proven"], res.outcome
+    assert res.success and res.evidence.proven, res.outcome
     assert direct.success
     assert abs(res.hole_direction_deg - direct.hole_direction_deg) < 0.05
     assert res.robot_time_s == pytest.approx(direct.robot_time_s, abs=0.013)

@@ -8,7 +8,7 @@ import pytest
 import pegtube as pt
 from pegtube.control import Abort, FaultKind, ForceBudget, InsertionConfig, SafetyConfig, ToolPose, Wrench
 from pegtube.control.calibration import GravityModel, tare_from_samples
-from pegtube.control.motion import contact_envelope
+from pegtube.control.envelope import contact_envelope
 from pegtube.control.robot import rot_from_tool
 from pegtube.control.safety import (
     ClockMonitor,

@@ -187,8 +187,8 @@ def test_a_near_centred_tilted_peg_sinking_into_the_bore_during_the_rotation_is_
 
     res = run_episode(PEG, TUBE, (-0.04060043088551457, -0.3394041255597806), seed=1491789874,
                       cell=CellConfig(friction=0.3), insertion=InsertionConfig(start_uncertainty_mm=3.53))
-    assert res.success and res.evidence["proven"] and res.extra["truly_inserted"], res.outcome
-    assert res.evidence.get("entered_during_rotation")
+    assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
+    assert res.evidence.entered_during_rotation
 
 
 def test_a_tight_prior_does_not_cost_the_fit_its_basin_near_the_axis():

@@ -102,15 +102,10 @@ class ArcStop:
         the fitted hole direction lies inside the arc turned, :data:`ARC_LEAD_MARGIN_DEG` or more
         after its start.
 
-        The last condition is the one that matters most. An arc that has not yet passed over the
-        hole-ward cusp can be explained, confidently and stably, by a position 0.5-1 mm off: on
-        exact profiles of the paper's tube (80 starts, checks from 120 deg), 2 of 80 stops were
-        that far off at 2.7-2.9 mm from the axis, and three agreeing fits in a row instead of two
-        did not remove them; requiring the cusp inside the arc did (0 of 240), at the price of a
-        median stop at 240 deg instead of 150 deg. Passed, but not by a fitted direction at the
-        arc's very start: its hole-ward flank was never recorded, and in MuJoCo two starts 0.7 and
-        1.1 mm from the axis (of 200) were fitted 2.3-3.4 mm off with the hole 1.5-3.5 deg after
-        the start, confidently; so the direction must lie :data:`ARC_LEAD_MARGIN_DEG` into the arc.
+        The last condition is the one that matters most: an arc that has not yet passed over the
+        hole-ward cusp can be explained, confidently and stably, by a position 0.5-1 mm off; and a
+        direction at the arc's very start has its hole-ward flank unrecorded, so it must lie
+        :data:`ARC_LEAD_MARGIN_DEG` into the arc (docs/design-notes.md#arc-stop).
         """
         sig = est.offset_sigma_mm if est else None
         ok = bool(est) and est.offset_mm is not None and sig is not None and math.isfinite(sig) \

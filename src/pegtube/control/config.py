@@ -15,14 +15,11 @@ LOCATE_METHODS = ("auto", "argmin", "cusp", "fit", "particle")
 ROTATION_STOPS = ("full", "confident")
 #: ``rotation_stop = "confident"``: the first fit of the arc at this much of the turn, then one
 #: every step; two fits in a row must reach the confidence, agree (see arc_stop_sigma_mm) and
-#: have the fitted hole direction inside the arc turned (ArcStop.offer). Measured on exact
-#: profiles with 4 um noise on the paper's tube, 240 starts 0-r: stops at a median 240 deg, none
-#: off by more than the clearance (without the direction rule: a median 150 deg, 2 of 80 off)
+#: have the fitted hole direction inside the arc turned (ArcStop.offer; docs/design-notes.md#arc-stop)
 ARC_FIRST_CHECK_DEG = 120.0
 ARC_CHECK_STEP_DEG = 30.0
-#: the fitted hole direction must lie at least this far into the arc: its hole-ward flank recorded
-#: (a fit that put the hole 1.5-3.5 deg after the start, 0.7-1.1 mm starts fitted 2.3-3.4 mm off,
-#: passed the "turned past it" test at once; 2 of 200 MuJoCo episodes then searched twice)
+#: the fitted hole direction must lie at least this far into the arc: its hole-ward flank
+#: recorded (docs/design-notes.md#arc-lead-margin)
 ARC_LEAD_MARGIN_DEG = 30.0
 ARC_STOP_CONFIDENCE = 0.99
 ARC_STOP_SIGMA_MIN_MM = 0.02

@@ -1,4 +1,4 @@
-"""The paper's Algorithm III.2 as a sequence of motion-layer primitives.
+"""The paper's Algorithm III.2: the sequence of an episode, on :class:`~pegtube.control.motions.Motions`.
 
 Phases: tare, (touch-off), approach, guarded descent, settle, the strategy's search (for the
 paper's method: tilted rotation recording (alpha, z, wrench), locate, straighten, advance until
@@ -10,7 +10,7 @@ the force drops), insert, and the proof of insertion. The checks of the paper's 
   the search starts again if that move hits the tube surface.
 
 The safety checks (force limit, sensor health, tracking, workspace, clocks) run under every cycle
-in :class:`pegtube.control.motion.MotionLayer`. An episode returns an
+in :class:`~pegtube.control.cycle.Cycle`. An episode returns an
 :class:`~pegtube.control.outcome.EpisodeResult`; it says "inserted" only with evidence, and any
 fault, including an exception from the robot, ends in a stop, a retract where that is safe, and a
 failed result that names the reason.
@@ -20,19 +20,37 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from pegtube.control.calibration import GravityModel
 from pegtube.control.config import InsertionConfig
-from pegtube.control.motion import MotionLayer, Phase
+from pegtube.control.motions import Motions
 from pegtube.control.outcome import Abort, EpisodeResult, FaultKind
-from pegtube.control.robot import Robot, ToolPose
+from pegtube.control.phase import PHASE_IDS, Phase
+from pegtube.control.robot import Robot
 from pegtube.control.strategies import DepthStrategy, SearchStrategy
 from pegtube.control.warmup import Prepared, prepare, prepare_process
 from pegtube.geometry import Peg, Tube
 
 
+@dataclass(frozen=True)
+class Status:
+    """Where a running episode is, for progress and feedback (cheap to ask every cycle).
+
+    Attributes:
+        phase: the phase's name; robot_time_s: the robot's clock at the last cycle [s].
+        fz_n: the last filtered Fz [N]; z_mm: the last measured cap-centre height [mm] (nan before
+            the first cycle).
+    """
+
+    phase: str
+    robot_time_s: float
+    fz_n: float
+    z_mm: float
+
+
 class InsertionController:
-    """Runs the search-and-insert procedure on any :class:`Robot`.
+    """Runs the search-and-insert procedure on any :class:`~pegtube.control.robot.Robot`.
 
     Args:
         robot: the robot (simulated or real).
@@ -47,10 +65,9 @@ class InsertionController:
     """
 
     def __init__(self, robot: Robot, peg: Peg, tube: Tube, config: InsertionConfig | None = None,
-                 log: Callable[[str], None] | None = None,
-                 strategy: SearchStrategy | None = None) -> None:
+                 log: Callable[[str], None] | None = None, strategy: SearchStrategy | None = None) -> None:
         self.cfg = config or InsertionConfig()
-        self.motion = MotionLayer(robot, peg, tube, self.cfg, log)
+        self.motion = Motions(robot, peg, tube, self.cfg, log)
         self.robot, self.peg, self.tube = robot, peg, tube
         self.strategy: SearchStrategy = strategy or DepthStrategy(
             self.cfg.method, self.cfg.use_offset, fit_tube_tilt=self.cfg.align_to_tube)
@@ -63,6 +80,25 @@ class InsertionController:
     @known_hole_xy_mm.setter
     def known_hole_xy_mm(self, xy: tuple[float, float] | None) -> None:
         self.motion.known_hole_xy_mm = xy
+
+    def status(self) -> Status:
+        """The running episode's phase and last reading."""
+        c = self.motion.cycle
+        tr = getattr(c, "trace", None)
+        if not tr or not tr["time_s"]:
+            return Status(c.phase.value, math.nan, 0.0, math.nan)
+        return Status(c.phase.value, tr["time_s"][-1], tr["fz_filtered_n"][-1], tr["z_mm"][-1])
+
+    def rotation_so_far(self) -> tuple[list[float], list[float]]:
+        """The rotation's (azimuth [deg], depth below the surface in use [mm]) samples so far."""
+        m = self.motion
+        tr = getattr(m.cycle, "trace", None)
+        if not tr:
+            return [], []
+        rotate_id = float(PHASE_IDS[Phase.ROTATE.value])
+        surf = m.state.surface_z_mm if m.state.surface_z_mm is not None else 0.0
+        rows = [k for k, ph in enumerate(tr["phase"]) if ph == rotate_id]
+        return [float(tr["azimuth_deg"][k]) for k in rows], [float(tr["z_mm"][k] - surf) for k in rows]
 
     # --- episodes -----------------------------------------------------------------------------
     def prepare(self) -> Prepared | None:
@@ -82,9 +118,8 @@ class InsertionController:
         """One peg: search (unless a hole is remembered), insert and prove it."""
         self._prepared_process()
 
-        def body(m: MotionLayer) -> str:
-            m.begin(Phase.TARE)
-            m.do_tare()
+        def body(m: Motions) -> str:
+            m.tare()
             if m.known_hole_xy_mm is not None:
                 self._known_hole(m)
             else:
@@ -101,17 +136,14 @@ class InsertionController:
         """
         self._prepared_process()
 
-        def body(m: MotionLayer) -> str:
-            m.begin(Phase.TARE)
-            m.do_tare()
+        def body(m: Motions) -> str:
+            m.tare()
             self._approach(m, self.cfg.tilt_deg)
-            m.begin(Phase.DESCEND)
-            if not m.guarded_descent(tilted=True):
+            if not m.descend(tilted=True):
                 raise Abort("the peg entered the hole without touching: no profile to record",
                             FaultKind.NOT_FOUND)
-            m.begin(Phase.SETTLE)
-            m.hold_force(self.cfg.settle_time_s)
-            m.rotate_record()
+            m.settle(self.cfg.settle_time_s)
+            m.rotate()
             return "profile recorded"
 
         return self._episode(body)
@@ -127,138 +159,113 @@ class InsertionController:
         m = self.motion
         res = m.start_episode()
         try:
-            m.begin(Phase.TARE)
-            m.do_tare()
-            m.begin(Phase.CALIBRATE)
+            m.tare()
             g = m.calibrate_gravity(tilt_deg if tilt_deg is not None else self.cfg.tilt_deg)
         finally:
-            m.end_episode()
-            m.stop()
+            m.cycle.end_episode()
+            m.cycle.stop()
         res.success, res.outcome = True, "calibrated"
         return g
 
-    def _episode(self, body: Callable[[MotionLayer], str]) -> EpisodeResult:
+    def _episode(self, body: Callable[[Motions], str]) -> EpisodeResult:
         """Run ``body`` as one episode: every fault stops the robot and becomes the outcome."""
-        m = self.motion
+        m, c = self.motion, self.motion.cycle
         try:
             res = m.start_episode()
         except Abort as exc:  # the robot's start pose itself is bad
             res = m.res
             res.outcome, res.fault = str(exc), exc.kind.value
-            m.stop()
+            c.stop()
             return res
         res.extra["strategy"] = self.strategy.name
-        res.extra["start_time_s"] = m.t_start_s  # the robot's clock when the episode began
+        res.extra["start_time_s"] = c.t_start_s  # the robot's clock when the episode began
         try:
-            outcome = body(m)
-            res.outcome, res.success = outcome, True
+            res.outcome = body(m)
+            res.success = True
         except Abort as exc:
             res.outcome, res.fault = str(exc), exc.kind.value
             m.log(f"abort ({exc.kind.value}): {exc}")
-            m.stop()
+            c.stop()
             if exc.retract:
                 m.retract()
         except Exception as exc:  # the robot link or a sensor raised: stop, back away, report
             kind = FaultKind(getattr(exc, "fault", FaultKind.ROBOT_ERROR.value))
             what = "sensor fault" if kind is FaultKind.SENSOR else "robot error"
-            res.outcome = f"{what} in phase {m.phase.value}: {type(exc).__name__}: {exc}"
+            res.outcome = f"{what} in phase {c.phase.value}: {type(exc).__name__}: {exc}"
             res.fault = kind.value
             m.log(f"abort ({kind.value}): {exc}")
-            m.stop()
+            c.stop()
             if getattr(exc, "retract", True):
                 m.retract()
         finally:
-            m.end_episode()
-            m.stop()
-            t = m._robot_time() - getattr(m, "t_start_s", 0.0)
+            c.end_episode()
+            c.stop()
+            t = c.robot_time() - c.t_start_s
             res.robot_time_s = t if math.isfinite(t) else 0.0  # this episode's duration
         return res
 
     # --- the sequence ---------------------------------------------------------------------------
-    def _approach(self, m: MotionLayer, tilt_deg: float) -> None:
+    def _approach(self, m: Motions, tilt_deg: float) -> None:
         """Touch off if needed, go to the approach pose (lift first), tare there in free air."""
-        cfg = self.cfg
-        if m.surface_z_mm is None:
-            m.begin(Phase.TOUCH_OFF)
+        if m.state.surface_z_mm is None:
             m.touch_off()
-        m.begin(Phase.APPROACH)
-        surf = m.surface()
-        # the tilted peg's lowest rim point sits r sin(tilt) below the cap centre
-        z_top = surf + cfg.approach_height_mm + self.peg.radius_mm * math.sin(math.radians(tilt_deg))
-        p = m.commanded
-        if p.z_mm < z_top:
-            m.move_to(p.moved(z_mm=z_top))
-        m.move_to(m.commanded.moved(z_mm=z_top, tilt_deg=tilt_deg, azimuth_deg=0.0),
-                  turn_speed_deg_s=cfg.approach_turn_deg_s)
-        m.begin(Phase.TARE)
-        m.do_tare()
+        m.approach(tilt_deg)
+        m.tare()
 
-    def _search_and_insert(self, m: MotionLayer) -> None:
+    def _search_and_insert(self, m: Motions) -> None:
         cfg, res = self.cfg, m.res
-        m.tube_axis_deg = (0.0, 0.0)
+        m.reset_tube_axis()
         while True:
             self.strategy.plan(m)
             tilt = self.strategy.search_tilt_deg(cfg)
             self._approach(m, tilt)
-            m.begin(Phase.DESCEND)
-            if not m.guarded_descent(tilted=tilt > 0, tilt_deg=tilt):
+            if not m.descend(tilted=tilt > 0, tilt_deg=tilt):
                 res.entered_without_touching = True
                 m.log("the peg entered without touching the tube: releasing it into the hole")
                 if tilt > 0:
-                    m.begin(Phase.STRAIGHTEN)
                     m.straighten(force_control=False)
                 break
             res.searches += 1
             allowed = self.strategy.max_searches(cfg)
             if res.searches > allowed:
                 raise Abort(f"hole not found after {allowed} searches", FaultKind.NOT_FOUND)
-            m.begin(Phase.SETTLE)
-            m.hold_force(cfg.settle_time_s)
+            m.settle(cfg.settle_time_s)
             if self.strategy.find_hole(m):
                 break
             m.log("moved more than the peg radius without finding the hole: searching again")
-        m.begin(Phase.INSERT)
         m.insert()
 
-    def _known_hole(self, m: MotionLayer) -> None:
+    def _known_hole(self, m: Motions) -> None:
         """Guarded move to the remembered hole, and insert; search instead if it hits the surface."""
-        cfg = self.cfg
         assert m.known_hole_xy_mm is not None
-        hx, hy = m.known_hole_xy_mm
-        m.begin(Phase.KNOWN_HOLE)
-        m.log(f"going to the remembered hole at ({hx:.3f}, {hy:.3f}) mm")
-        z = m.surface() + cfg.approach_height_mm
-        p = m.commanded
-        m.move_to(p.moved(z_mm=max(p.z_mm, z)))
-        m.move_to(ToolPose(hx, hy, z, *m.tube_axis_deg))
-        m.do_tare()
-        if m.guarded_descent(tilted=False):
+        m.go_to_hole(m.known_hole_xy_mm)
+        m.tare(in_phase=False)
+        if m.descend(tilted=False, in_phase=False):
             m.log("the guarded move hit the tube surface: the remembered hole is wrong, searching")
             m.known_hole_xy_mm = None
             self._search_and_insert(m)
             return
         m.res.used_known_hole = True
-        m.begin(Phase.INSERT)
         m.insert()
 
-    def _prove(self, m: MotionLayer) -> str:
+    def _prove(self, m: Motions) -> str:
         """Check the evidence of the insertion; returns the outcome or raises Abort(not proven)."""
-        cfg, ev = self.cfg, m.res.evidence
-        depth = ev.get("depth_below_surface_mm", math.nan)
+        cfg, ev = self.cfg, m.evidence
+        depth = ev.depth_below_surface_mm if ev.depth_below_surface_mm is not None else math.nan
         if not depth >= cfg.insert_depth_mm - 0.1:
             raise Abort(f"not proven: the peg is {depth:.3f} mm below the surface, "
                         f"{cfg.insert_depth_mm:g} mm required", FaultKind.NOT_PROVEN)
         direction = m.res.hole_direction_deg if m.res.hole_direction_deg is not None else 0.0
         m.verify_walls(direction)
-        ev["proven"] = True
+        ev.proven = True
         m.known_hole_xy_mm = (m.commanded.x_mm, m.commanded.y_mm)
         notes = []
         if m.res.entered_without_touching:
             notes.append("entered without touching")
-        if ev.get("entered_during_rotation"):
+        if ev.entered_during_rotation:
             notes.append("slipped in during the rotation")
         if m.res.used_known_hole:
             notes.append("remembered hole")
-        if ev.get("depth_reference") == "given":
+        if ev.depth_reference == "given":
             notes.append("depth from the given surface height")
         return "inserted" + (f" ({'; '.join(notes)})" if notes else "")

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from pegtube.control.state import Evidence
+
 
 class FaultKind(StrEnum):
     """Why an episode stopped without inserting. The campaign report groups by these."""
@@ -60,9 +62,10 @@ class PhaseRecord:
 class EpisodeResult:
     """What an episode did. JSON-serialisable via :meth:`to_dict`.
 
-    ``success`` is True only when the controller holds evidence of the insertion (``evidence``:
-    the surface contact where the geometry allows it, the depth below the measured surface,
-    and the two opposite walls of the hole at the expected span). Otherwise ``fault`` says why.
+    ``success`` is True only when the controller holds evidence of the insertion (``evidence``,
+    a :class:`~pegtube.control.state.Evidence`: the surface contact where the geometry allows it,
+    the depth below the measured surface, and the two opposite walls of the hole at the expected
+    span). Otherwise ``fault`` says why.
 
     ``profile`` holds the rotation's samples: ``alpha_deg``, ``depth_mm`` (cap-centre height above
     the tube top, as the robot measured it), ``fz_raw_n``, ``fz_filtered_n``, ``time_s``.
@@ -85,7 +88,7 @@ class EpisodeResult:
     robot_time_s: float = 0.0  # the episode's duration on the robot's clock
     path_length_mm: float = 0.0
     peak_force_n: float = 0.0
-    evidence: dict[str, Any] = field(default_factory=dict)
+    evidence: Evidence = field(default_factory=Evidence)
     calibration: dict[str, Any] = field(default_factory=dict)
     phases: list[PhaseRecord] = field(default_factory=list)
     log: list[str] = field(default_factory=list)
@@ -103,6 +106,7 @@ class EpisodeResult:
 
     def to_dict(self, with_trace: bool = True) -> dict[str, Any]:
         d = asdict(self)
+        d["evidence"] = self.evidence.to_dict()
         d["phase_times_s"] = self.phase_times_s()
         if not with_trace:
             d.pop("trace")

@@ -11,24 +11,27 @@ tests use the same code:
 * :class:`FrozenDetector`: an F/T sensor that showed noise must keep showing it.
 * :class:`SpikeGuard`: one-cycle spikes are rejected without slowing the force limit for real
   (gradual) forces.
-* :class:`ForceBudget`: speeds near contact are checked against the force limit: the true force
-  may overshoot the limit only by ``budget_margin`` while the controller reacts.
+* :class:`WallDeadline`, :class:`WrenchAge`, :class:`ForceLimit`, :class:`SearchBudget`: the
+  episode's wall-clock deadline, the F/T sample's age, the force limit, a search's time budget.
 
-Every failed check raises :class:`pegtube.control.outcome.Abort` with its fault class.
+The speeds near contact are chosen against the force limit (:class:`ForceBudget`, in
+:mod:`pegtube.control.budget`). :class:`pegtube.control.cycle.Cycle` runs them all, in order, every
+cycle. Every failed check raises :class:`pegtube.control.outcome.Abort` with its fault class.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 
-from pegtube.control.config import InsertionConfig, SafetyConfig
+from pegtube.control.budget import ForceBudget
+from pegtube.control.config import SafetyConfig
 from pegtube.control.outcome import Abort, FaultKind
 from pegtube.control.robot import ToolPose, Wrench, pose_is_finite, tool_axis
-from pegtube.errors import PegtubeError
 
 
 def check_pose_finite(p: ToolPose, what: str = "measured pose") -> None:
@@ -243,104 +246,65 @@ class SpikeGuard:
         return self._accepted.copy()
 
 
-@dataclass(frozen=True)
-class ForceBudget:
-    """How fast the peg may move where it can touch, so that the true force stays in budget.
+class WallDeadline:
+    """No episode runs longer than ``seconds`` on this PC's clock (a robot whose clock runs but
+    goes nowhere would otherwise keep the episode alive)."""
 
-    A contact at speed v into a stiffness k raises the force at v k. The controller stops the
-    motion a reaction time T after the force crosses its threshold, so the true force can
-    overshoot by v k T. The budget allows the true force to reach ``(1 + margin) x limit``:
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+        self._t_end = time.monotonic() + seconds
 
-    * healthy sensor: T = sensor delay + 3 cycles (the reading lags; over the limit for two
-      readings, since one may be a spike; the stop goes out on the next cycle and takes one);
-    * frozen sensor: T = sensor delay + (frozen_samples + 1) cycles, starting from the touch force.
+    def check(self, phase: str) -> None:
+        if time.monotonic() > self._t_end:
+            raise Abort(f"episode wall-clock deadline ({self.seconds:g} s) passed in phase {phase}",
+                        FaultKind.TIMEOUT)
 
-    The smaller of the two speeds bounds every motion that may meet a surface: the descent,
-    the slow zone of free moves near the surface, the wall check.
-    """
 
-    force_limit_n: float
-    margin: float
-    stiffness_n_per_mm: float
-    period_s: float
-    sensor_delay_s: float
-    frozen_samples: int
-    touch_force_n: float
+class WrenchAge:
+    """An F/T sample older than ``max_s`` is a sensor that stopped streaming; one older than
+    ¾ of a cycle is stale: the cycle holds still and reads again."""
 
-    @classmethod
-    def of(cls, cfg: InsertionConfig, period_s: float) -> ForceBudget:
-        s = cfg.safety
-        return cls(s.force_limit_n, s.budget_margin, s.contact_stiffness_n_per_mm, period_s,
-                   s.sensor_delay_s, s.frozen_samples, cfg.touch_force_n)
+    def __init__(self, max_s: float, period_s: float) -> None:
+        self.max_s, self.stale_s = max_s, 0.75 * period_s
 
-    @property
-    def allowed_n(self) -> float:
-        """Largest true force the budget allows [N]."""
-        return (1.0 + self.margin) * self.force_limit_n
+    def check(self, raw: Wrench, filtered: Wrench) -> bool:
+        """True if the sample is fresh enough to act on."""
+        age = max(raw.age_s, filtered.age_s)
+        if age > self.max_s:
+            raise Abort(f"the F/T sample is {1e3 * age:.0f} ms old (allowed {1e3 * self.max_s:.0f}"
+                        " ms): the sensor stopped streaming", FaultKind.SENSOR)
+        return age <= self.stale_s
 
-    @property
-    def reaction_s(self) -> float:
-        """Reaction time of the healthy-sensor case [s]."""
-        return self.sensor_delay_s + 3.0 * self.period_s
 
-    @property
-    def frozen_reaction_s(self) -> float:
-        """Reaction time of the frozen-sensor case [s]."""
-        return self.sensor_delay_s + (self.frozen_samples + 1) * self.period_s
+class ForceLimit:
+    """The force magnitude above ``limit_n`` for two readings in a row (one is a spike), or
+    twice over it at once, stops the robot."""
 
-    @property
-    def contact_speed_mm_s(self) -> float:
-        """Largest speed toward a possible contact [mm/s]."""
-        k = self.stiffness_n_per_mm
-        v_healthy = (self.allowed_n - self.touch_force_n) / (k * self.reaction_s)
-        v_frozen = (self.allowed_n - self.touch_force_n) / (k * self.frozen_reaction_s)
-        return min(v_healthy, v_frozen)
+    def __init__(self, limit_n: float) -> None:
+        self.limit_n = limit_n
+        self._over = 0
 
-    def peak_n(self, speed_mm_s: float) -> float:
-        """Worst true force for a contact at this speed [N] (frozen-sensor case)."""
-        return self.touch_force_n + speed_mm_s * self.stiffness_n_per_mm * max(
-            self.reaction_s, self.frozen_reaction_s)
+    def check(self, magnitude_n: float, phase: str) -> None:
+        self._over = self._over + 1 if magnitude_n > self.limit_n else 0
+        if self._over >= 2 or magnitude_n > 2.0 * self.limit_n:
+            raise Abort(f"force limit: {magnitude_n:.1f} N > {self.limit_n:g} N in {phase}",
+                        FaultKind.FORCE_LIMIT)
 
-    def check(self, cfg: InsertionConfig) -> None:
-        """Raise PegtubeError if a contact speed of ``cfg`` exceeds the budget."""
-        v = self.contact_speed_mm_s
-        for name in ("descent_speed_mm_s", "wall_speed_mm_s"):
-            if getattr(cfg, name) > v * (1 + 1e-9):
-                raise PegtubeError(
-                    f"{name}={getattr(cfg, name):g} exceeds the force budget: at "
-                    f"{self.stiffness_n_per_mm:g} N/mm and a {1e3 * self.period_s:.1f} ms cycle a contact "
-                    f"may approach at most {v:.2f} mm/s to stay within {self.allowed_n:.0f} N "
-                    f"(force_limit_n {self.force_limit_n:g} + {100 * self.margin:.0f} %)")
 
-    def check_loops(self, cfg: InsertionConfig) -> None:
-        """Raise PegtubeError if a force loop of ``cfg`` is unstable on this stiffness and cycle.
+class SearchBudget:
+    """A cycle-time budget: the search gives up once the episode has run ``budget_s`` on the
+    robot's clock, unless the insertion has begun (``after`` holds its phases)."""
 
-        The admittance corrects the height by (F - F_desired) / B per second; against a contact of
-        stiffness k, one cycle of dt turns a force error e into a correction of e k dt / B. Above
-        a loop gain k dt / B of 2 the error grows every cycle (the peg bounces, then the force
-        limit stops it): B must exceed k dt / 2. The insertion's loop has B = insert_force_n /
-        insert_speed_mm_s, so its speed is bounded by it too.
-        """
-        k, dt = self.stiffness_n_per_mm, self.period_s
-        b_min = 0.5 * k * dt
-        where = f"at {k:g} N/mm and a {1e3 * dt:.1f} ms cycle"
-        b = cfg.admittance_damping_n_s_per_mm
-        if b <= b_min:
-            raise PegtubeError(f"admittance_damping_n_s_per_mm={b:g} makes the force loop unstable {where} "
-                               f"(loop gain k dt / B = {k * dt / b:.2f}, must be < 2): allowed > {b_min:.3g}")
-        b_ins = cfg.insert_force_n / cfg.insert_speed_mm_s
-        if b_ins <= b_min:
-            raise PegtubeError(
-                f"insert_speed_mm_s={cfg.insert_speed_mm_s:g} with insert_force_n={cfg.insert_force_n:g} "
-                f"makes the insertion's force loop unstable {where} (its damping insert_force_n / "
-                f"insert_speed_mm_s = {b_ins:.3g} N s/mm, must be > {b_min:.3g}): allowed insert_speed_mm_s "
-                f"< {cfg.insert_force_n / b_min:.3g}")
+    def __init__(self, budget_s: float | None, t_start_s: float, after: frozenset[str]) -> None:
+        self.budget_s, self.t_start_s, self.after = budget_s, t_start_s, after
 
-    def describe(self) -> str:
-        return (f"force budget: limit {self.force_limit_n:g} N + {100 * self.margin:.0f} % = "
-                f"{self.allowed_n:.0f} N; stiffness {self.stiffness_n_per_mm:g} N/mm; reaction "
-                f"{1e3 * self.reaction_s:.0f} ms (frozen sensor {1e3 * self.frozen_reaction_s:.0f} ms) -> "
-                f"contact speed <= {self.contact_speed_mm_s:.2f} mm/s")
+    def check(self, robot_time: Callable[[], float], phase: str) -> None:
+        """``robot_time`` is read only when a budget applies."""
+        if self.budget_s is None or phase in self.after:
+            return
+        if robot_time() - self.t_start_s > self.budget_s:
+            raise Abort(f"timeout: the search budget of {self.budget_s:g} s is spent (phase {phase})",
+                        FaultKind.TIMEOUT)
 
 
 def limit_step(prev: ToolPose, target: ToolPose, max_mm: float, max_deg: float) -> ToolPose:
@@ -364,3 +328,8 @@ def limit_step(prev: ToolPose, target: ToolPose, max_mm: float, max_deg: float) 
     az = math.degrees(math.atan2(n[1], n[0])) % 360.0 if tilt > 1e-9 else target.azimuth_deg
     return ToolPose(prev.x_mm + s * (target.x_mm - prev.x_mm), prev.y_mm + s * (target.y_mm - prev.y_mm),
                     prev.z_mm + s * (target.z_mm - prev.z_mm), tilt, az)
+
+
+__all__ = ["ClockMonitor", "CommandLimits", "ForceBudget", "ForceLimit", "FrozenDetector", "SearchBudget",
+           "SpikeGuard", "TrackingMonitor", "WallDeadline", "WrenchAge", "axis_angle_deg",
+           "check_pose_finite", "check_wrench_finite", "limit_step"]

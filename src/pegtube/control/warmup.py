@@ -121,7 +121,7 @@ def prepare(peg: Any, tube: Any, config: Any, *, search_radius_mm: float | None 
         peg, tube: the parts; config: the :class:`~pegtube.control.InsertionConfig`.
         search_radius_mm: a strategy's search radius beyond the prior (the adaptive pattern's).
     """
-    from pegtube.control.motion import cached_envelope
+    from pegtube.control.envelope import cached_envelope
 
     rep = prepare_process()
     t0 = time.perf_counter()

@@ -26,11 +26,11 @@ def episode_summary(res: Any) -> str:
     lines.append(f"robot time         {res.robot_time_s:.2f} s   path {res.path_length_mm:.1f} mm   "
                  f"peak force {res.peak_force_n:.1f} N"
                  + (f" (true {peak_true:.1f} N)" if peak_true is not None else ""))
-    walls = (res.evidence or {}).get("walls")
-    if walls and walls.get("ok"):
-        depth = res.evidence.get("depth_below_surface_mm", 0.0)
-        lines.append(f"evidence           walls {walls['span_mm']:.3f} mm apart (clearance "
-                     f"{walls['expected_span_mm']:.3f} mm), {depth:.2f} mm below the surface")
+    ev = res.evidence
+    if ev.walls is not None and ev.walls.ok:
+        depth = ev.depth_below_surface_mm or 0.0
+        lines.append(f"evidence           walls {ev.walls.span_mm:.3f} mm apart (clearance "
+                     f"{ev.walls.expected_span_mm:.3f} mm), {depth:.2f} mm below the surface")
     lines.append("phases             " + ", ".join(f"{k} {v:.2f}s" for k, v in res.phase_times_s().items()))
     if getattr(res, "loop", None):
         from pegtube.control.realtime import LoopStats

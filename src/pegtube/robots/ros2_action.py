@@ -174,7 +174,6 @@ class InsertActionNode:
 
     def _run(self, goal_handle: Any) -> tuple[Any, bool]:
         from pegtube.control import InsertionController
-        from pegtube.control.motion import PHASE_IDS
         from pegtube.robots.cellfile import open_robot
 
         cell = cell_from_goal(goal_handle.request.cell_toml, self.robot_config(), self.safety_config())
@@ -182,7 +181,6 @@ class InsertActionNode:
 
         prepare(cell.peg, cell.tube, cell.insertion)  # before the link connects
         state = {"cancel_raised": False, "next_feedback": 0.0}
-        rotate_id = float(PHASE_IDS["rotate"])
         with open_robot(cell) as robot:
             ctrl = InsertionController(
                 robot,
@@ -201,17 +199,12 @@ class InsertActionNode:
                 if now < state["next_feedback"]:
                     return
                 state["next_feedback"] = now + FEEDBACK_PERIOD_S
-                m = ctrl.motion
-                tr = m.trace
+                st = ctrl.status()
                 fb = self._Insert.Feedback()
-                fb.phase = m.phase.value
-                if tr["time_s"]:
-                    fb.robot_time_s, fb.fz_n = tr["time_s"][-1], tr["fz_filtered_n"][-1]
-                    fb.z_mm = tr["z_mm"][-1]
-                    surf = m.surface_z_mm if m.surface_z_mm is not None else 0.0
-                    rows = [k for k, ph in enumerate(tr["phase"]) if ph == rotate_id]
-                    fb.alpha_deg = [float(tr["azimuth_deg"][k]) for k in rows]
-                    fb.depth_mm = [float(tr["z_mm"][k] - surf) for k in rows]
+                fb.phase = st.phase
+                if math.isfinite(st.robot_time_s):
+                    fb.robot_time_s, fb.fz_n, fb.z_mm = st.robot_time_s, st.fz_n, st.z_mm
+                    fb.alpha_deg, fb.depth_mm = ctrl.rotation_so_far()
                 goal_handle.publish_feedback(fb)
 
             robot.on_cycle = on_cycle  # type: ignore[attr-defined]  # a Ros2Robot (kind = ros2)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from pegtube.control import EpisodeResult, InsertionConfig, InsertionController, SearchStrategy
+from pegtube.control import EpisodeResult, InsertionConfig, InsertionController, SearchStrategy, Status
 from pegtube.errors import PegtubeError
 from pegtube.geometry import Peg, Tube, hole_direction_deg
 from pegtube.sim.cell import CellConfig, SimCell
@@ -65,7 +65,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         robot = _Observed(robot, sim, video, progress)
     ctrl = InsertionController(robot, peg, tube, ins, log=log, strategy=strategy)
     if isinstance(robot, _Observed):
-        robot.status = lambda: (ctrl.motion.phase.value, ctrl.motion._last_fz())
+        robot.status = ctrl.status
     res = ctrl.run()
     if isinstance(robot, _Observed):
         robot.close()
@@ -119,7 +119,7 @@ class _Observed:
         self._k = 0
         self._fps = fps
         self.video_skipped: str | None = None
-        self.status: Callable[[], tuple[str, float]] | None = None  # (phase, Fz) for the overlay
+        self.status: Callable[[], Status] | None = None  # the controller's, for the overlay
         if self._video is not None:
             from pegtube.sim import gl
 
@@ -159,8 +159,8 @@ class _Observed:
 
         text = f"t {self.sim.time_s():5.2f} s"
         if self.status is not None:
-            phase, fz = self.status()
-            text += f"   {phase:<10s} Fz {fz:5.1f} N"
+            st = self.status()
+            text += f"   {st.phase:<10s} Fz {st.fz_n:5.1f} N"
         img = Image.fromarray(frame)
         draw = ImageDraw.Draw(img)
         draw.rectangle((0, 0, 8 + 7 * len(text), 22), fill=(0, 0, 0))

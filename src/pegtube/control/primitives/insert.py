@@ -1,0 +1,98 @@
+"""The insertion: the straight peg pushed in along the tube's axis, force-limited, to the depth."""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pegtube.control.force import Admittance
+from pegtube.control.outcome import Abort, FaultKind
+from pegtube.control.phase import Phase
+from pegtube.control.primitives.walls import Probes, proof_nominal_s, wall_probes
+from pegtube.control.robot import tool_axis
+from pegtube.control.state import WallProof
+
+if TYPE_CHECKING:
+    from pegtube.control.cycle import Motion
+    from pegtube.control.episode import Episode
+
+PHASE = Phase.INSERT
+#: with ``prove_while_inserting`` the wall probes start once the peg is this far into the bore:
+#: its side is then inside the bore's wall, which the probes must meet
+PROVE_FROM_DEPTH_MM = 3.0
+
+
+def insert(m: Episode) -> Motion[None]:
+    """Push the peg in along the tube's axis, force-limited, to the insertion depth.
+
+    The admittance along the axis moves at the insertion speed in free sliding and settles at
+    ``insert_force_n`` against a resistance, so a jam cannot drive the force up; a force above the
+    jam force, or no progress for ``jam_time_s`` while pushing, is a jam. With
+    ``prove_while_inserting`` the proof's wall probes run during the push, from
+    :data:`PROVE_FROM_DEPTH_MM` in on: across the axis, so the push goes on while they move; if
+    the depth is reached first, the peg holds it until they are done.
+
+    Raises:
+        Abort: (jam) as above.
+    """
+    cfg, c, st = m.cfg, m.cycle, m.state
+    c.begin(PHASE)
+    surf_ref = st.measured_surface_z_mm if st.measured_surface_z_mm is not None else m.surface()
+    axis = tool_axis(*st.tube_axis_deg)
+    p = c.cmd
+    target_z = surf_ref - cfg.insert_depth_mm
+    s_target = (p.z_mm - target_z) / axis[2]
+    adm = Admittance(cfg.insert_force_n, cfg.insert_force_n / cfg.insert_speed_mm_s, None,
+                     cfg.insert_speed_mm_s)
+    probes: Probes | None = None
+    found: WallProof | None = None
+    lateral = np.zeros(3)
+    nominal = max(s_target, 1.0) / cfg.insert_speed_mm_s
+    if cfg.prove_while_inserting:
+        nominal += proof_nominal_s(m)
+    t_end = c.time_budget(nominal)
+    s = 0.0
+    window = max(2, round(cfg.jam_time_s / c.period_s))
+    hist: deque[float] = deque(maxlen=window)
+    start = np.array([p.x_mm, p.y_mm, p.z_mm])
+    f_ax = 0.0
+    while True:
+        s = min(s_target, s - adm.dz_mm(f_ax, c.period_s))
+        base = start - axis * s
+        x, y, z = base + lateral
+        r = yield p.moved(x_mm=float(x), y_mm=float(y), z_mm=float(z), tilt_deg=st.tube_axis_deg[0],
+                          azimuth_deg=st.tube_axis_deg[1])
+        pos = np.array([r.pose.x_mm, r.pose.y_mm, r.pose.z_mm])
+        s_meas = float((start - pos) @ axis)
+        f_ax = r.along(axis)
+        if r.along(axis, guarded=True) > cfg.safety.jam_force_n:
+            raise Abort(f"jammed during insertion at {s_meas:.3f} mm in (force along the axis "
+                        f"{f_ax:.1f} N > {cfg.safety.jam_force_n:g} N)", FaultKind.JAM)
+        hist.append(s_meas)
+        if (len(hist) == window and hist[-1] - hist[0] < 0.05
+                and f_ax > 0.5 * cfg.insert_force_n and s_meas < s_target - 0.05):
+            raise Abort(f"jammed during insertion at {s_meas:.3f} mm in: no progress for "
+                        f"{cfg.jam_time_s:g} s while pushing with {f_ax:.1f} N", FaultKind.JAM)
+        if probes is not None and found is None:
+            try:
+                lateral = probes.send((r, base))
+            except StopIteration as done:
+                found = done.value
+        elif (probes is None and cfg.prove_while_inserting
+              and s_meas >= min(PROVE_FROM_DEPTH_MM, s_target - 0.05)):
+            probes = wall_probes(m, c.res.hole_direction_deg or 0.0)
+            lateral = next(probes)
+        if s_meas >= s_target - 0.05 and (not cfg.prove_while_inserting or found is not None):
+            break
+        c.check_time(t_end)
+    depth = surf_ref - c.last.z_mm
+    m.evidence.depth_below_surface_mm = depth
+    m.evidence.depth_reference = "measured" if st.measured_surface_z_mm is not None else "given"
+    c.log(f"inserted to z = {c.last.z_mm:.3f} mm, {depth:.3f} mm below the {m.evidence.depth_reference} "
+          "surface")
+    if found is not None:
+        found.during_insertion = True
+        found.centre_xy_mm = (c.cmd.x_mm, c.cmd.y_mm)
+        m.evidence.walls = found

@@ -1,0 +1,232 @@
+"""The motion primitives one at a time, on scripted readings: no robot and no physics.
+
+A primitive is a generator that yields set-points and receives readings
+(:mod:`pegtube.control.primitives`), so a test can feed it exactly the readings a case needs (a
+spike, a bounce, a jam) and check its decision. :func:`drive` plays the part of
+:meth:`pegtube.control.cycle.Cycle.run`, without its checks: the world is a function of the
+commanded pose.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import pegtube as pt
+from fakes import FakeRobot
+from pegtube.control import Abort, FaultKind, InsertionConfig, Motions, ToolPose
+from pegtube.control.envelope import contact_envelope
+from pegtube.control.primitives import TOUCH_CYCLES
+from pegtube.control.primitives.descend import guarded_descent
+from pegtube.control.primitives.drop import drop_count, dropped
+from pegtube.control.primitives.insert import insert
+from pegtube.control.primitives.rotate import rotate_record
+from pegtube.control.primitives.walls import verify_walls
+from pegtube.control.reading import Reading
+
+PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
+CFG = InsertionConfig(surface_z_mm=0.0)
+
+
+def episode(start=(0.0, 0.0, 3.0, 0.0, 0.0), cfg=CFG, tube=TUBE) -> Motions:
+    m = Motions(FakeRobot(PEG, tube, start[:3]), PEG, tube, cfg)
+    m.start_episode()
+    m.cycle.cmd = m.cycle.last = ToolPose(*start)
+    return m
+
+
+def reading(pose: ToolPose, fz: float = 0.0, lateral=(0.0, 0.0), guarded_fz: float | None = None) -> Reading:
+    f = np.array([lateral[0], lateral[1], fz, 0.0, 0.0, 0.0])
+    g = f.copy()
+    if guarded_fz is not None:
+        g[2] = guarded_fz
+    return Reading(pose, f, g, f.copy(), 0.0)
+
+
+def drive(m: Motions, motion, world, max_cycles: int = 20000):
+    """Run ``motion``: each set-point goes to ``world(k, target)``, which returns the reading."""
+    c = m.cycle
+    target = next(motion)
+    for k in range(max_cycles):
+        r = world(k, target)
+        c.cmd, c.last = target, r.pose
+        try:
+            target = motion.send(r)
+        except StopIteration as done:
+            return done.value
+    raise AssertionError(f"the primitive did not end within {max_cycles} cycles")
+
+
+# --- the guarded descent -------------------------------------------------------------------------------
+def _env(tilt_deg: float, m: Motions):
+    return contact_envelope(PEG, TUBE, tilt_deg, m.prior_radius_mm(), CFG.drop_depth_mm)
+
+
+def test_contact_is_declared_after_two_readings_above_the_touch_force_and_not_on_one():
+    """A one-cycle spike above the touch force is not a contact; TOUCH_CYCLES readings in a row
+    are, at the height where they began, with the geometry's range beside it."""
+    m = episode()
+    env = _env(0.0, m)
+    h_contact = env.hi_mm - 0.2
+    seen = []
+
+    def world(k, target):
+        seen.append(target.z_mm)
+        if k == 5:  # one spike in free space
+            return reading(target, fz=3.0)
+        return reading(target, fz=4.0 if target.z_mm <= h_contact else 0.0)
+
+    assert drive(m, guarded_descent(m, tilted=False), world) is True
+    contact = m.evidence.surface_contact
+    assert contact is not None and contact.z_mm <= h_contact
+    first_below = next(i for i, z in enumerate(seen) if z <= h_contact)
+    assert len(seen) == first_below + TOUCH_CYCLES  # it stopped on the second reading, not later
+    assert contact.expected_mm == (env.lo_mm, env.hi_mm) and contact.tilt_deg == 0.0
+    assert m.cycle.phase.value == "descend"
+
+
+def test_a_contact_above_what_the_geometry_allows_is_a_bad_contact():
+    m = episode(start=(0.0, 0.0, 6.0, 0.0, 0.0))
+    env = _env(0.0, m)
+    too_high = env.hi_mm + CFG.surface_tolerance_mm + 0.5  # something else is in the way
+    with pytest.raises(Abort) as exc:
+        drive(m, guarded_descent(m, tilted=False),
+              lambda k, t: reading(t, fz=4.0 if t.z_mm <= too_high else 0.0))
+    assert exc.value.kind is FaultKind.BAD_CONTACT and "outside" in str(exc.value)
+
+
+def test_no_contact_where_the_geometry_needs_one_is_a_sensor_or_tube_fault():
+    """Tilted 20 deg, the peg's cross-section (r / cos(tilt) by r) is wider than the bore: it must
+    touch. A sensor that never sees the contact stops the descent a tolerance below the lowest
+    first contact, not at the floor."""
+    m = episode(start=(-7.53, -7.2, 6.0, 20.0, 0.0))
+    env = _env(20.0, m)
+    assert not env.hole_entry_possible
+    lowest = []
+    with pytest.raises(Abort) as exc:
+        drive(m, guarded_descent(m, tilted=True, tilt_deg=20.0),
+              lambda k, t: (lowest.append(t.z_mm), reading(t))[1])
+    assert exc.value.kind is FaultKind.NO_CONTACT
+    assert min(lowest) >= env.lo_mm - CFG.surface_tolerance_mm - CFG.descent_speed_mm_s * m.cycle.period_s
+
+
+def test_a_peg_that_fits_and_never_touches_is_in_the_hole_below_the_floor():
+    m = episode()
+    env = _env(0.0, m)
+    assert env.hole_entry_possible
+    assert drive(m, guarded_descent(m, tilted=False), lambda k, t: reading(t)) is False
+    assert m.cycle.last.z_mm < env.floor_mm and m.evidence.surface_contact is None
+
+
+# --- the force drop ------------------------------------------------------------------------------------
+def test_a_bounce_off_the_face_is_not_the_drop_but_sinking_with_the_force_gone_is():
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    low = 0.1 * CFG.contact_force_n
+    face = ToolPose(0.0, 0.0, 0.0)
+    below, z_on = 0, 0.0
+    for _ in range(3 * m.drop_cycles):  # the force gone, the peg where it was: a bounce
+        below, z_on = drop_count(m, reading(face, fz=low), below, z_on)
+        assert not dropped(m, reading(face, fz=low), below, z_on, 0.0)
+    sunk = ToolPose(0.0, 0.0, -0.06)  # the same, the peg 0.06 mm lower: over the hole
+    assert dropped(m, reading(sunk, fz=low), below, z_on, 0.0)
+    assert not dropped(m, reading(sunk, fz=low), m.drop_cycles - 1, z_on, 0.0)  # not for long enough
+    deep = ToolPose(0.0, 0.0, -CFG.drop_depth_mm - 0.01)  # sinking the drop depth counts on its own
+    assert dropped(m, reading(deep, fz=CFG.contact_force_n), 0, z_on, 0.0)
+
+
+def test_a_held_back_spike_does_not_fake_the_drop():
+    """The guard may hold a low value through a jump while the real force is back: both must be low."""
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    r = reading(ToolPose(0.0, 0.0, 0.0), fz=CFG.contact_force_n, guarded_fz=0.0)
+    below, _ = drop_count(m, r, 0, 0.0)
+    assert below == 0
+
+
+def test_on_a_chamfer_sliding_down_the_cone_is_not_the_drop():
+    tube = pt.Tube(9.70, 12.65, chamfer_mm=0.6)
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0), tube=tube)
+    on_cone = ToolPose(0.0, 0.0, -0.5 * tube.chamfer_depth_mm)
+    assert not dropped(m, reading(on_cone), 10 * m.drop_cycles, 0.0, 0.0)
+    past = ToolPose(0.0, 0.0, -tube.chamfer_depth_mm - 0.4)
+    assert dropped(m, reading(past), 10 * m.drop_cycles, 0.0, 0.0)
+
+
+# --- the rotation --------------------------------------------------------------------------------------
+def test_the_rotation_stops_when_the_tube_is_gone_on_the_face():
+    """Contact lost for 0.3 s while the cap is still above the face: the tube moved."""
+    m = episode(start=(-7.53, -7.2, 1.0, 7.5, 0.0))
+    with pytest.raises(Abort) as exc:
+        drive(m, rotate_record(m), lambda k, t: reading(t.moved(z_mm=1.0), fz=5.0 if k < 50 else 0.0))
+    assert exc.value.kind is FaultKind.NO_CONTACT and "lost the tube" in str(exc.value)
+
+
+def test_the_rotation_records_one_revolution_of_depths():
+    m = episode(start=(-7.53, -7.2, 1.0, 7.5, 0.0))
+    prof = drive(m, rotate_record(m),
+                 lambda k, t: reading(t.moved(z_mm=1.0 + 0.1 * math.sin(k / 40)), fz=5.0))
+    n = round(CFG.rotation_time_s / m.cycle.period_s)
+    assert len(prof["alpha_deg"]) == n and m.res.profile is prof
+    turned = np.unwrap(np.radians(prof["alpha_deg"]))
+    assert math.degrees(turned[-1] - turned[0]) == pytest.approx(360.0 * (n - 1) / n, abs=1e-6)
+    assert not m.state.entered_hole
+
+
+# --- the insertion -------------------------------------------------------------------------------------
+def test_the_insertion_stops_on_a_jam_force():
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    m.state.measured_surface_z_mm = 0.0
+    jam = CFG.safety.jam_force_n + 1.0
+    with pytest.raises(Abort) as exc:
+        drive(m, insert(m), lambda k, t: reading(t, fz=jam if t.z_mm < -2.0 else 1.0))
+    assert exc.value.kind is FaultKind.JAM and "force along the axis" in str(exc.value)
+
+
+def test_the_insertion_stops_when_pushing_makes_no_progress():
+    """The peg held at 2 mm in (the measured pose stops) while the push goes on: a jam after
+    jam_time_s, not an endless push."""
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    m.state.measured_surface_z_mm = 0.0
+    cycles = []
+
+    def world(k, t):
+        cycles.append(k)
+        stuck = t.moved(z_mm=max(t.z_mm, -2.0))
+        return reading(stuck, fz=CFG.insert_force_n if t.z_mm < -2.0 else 0.5)
+
+    with pytest.raises(Abort) as exc:
+        drive(m, insert(m), world)
+    assert exc.value.kind is FaultKind.JAM and "no progress" in str(exc.value)
+    stuck_at = 2.0 / CFG.insert_speed_mm_s / m.cycle.period_s
+    assert len(cycles) <= stuck_at + 2 * CFG.jam_time_s / m.cycle.period_s + 5
+
+
+# --- the proof -----------------------------------------------------------------------------------------
+def test_no_wall_on_a_side_is_not_inserted():
+    """Probes that never meet a wall (the peg beside the tube) end in 'not inserted', never proven."""
+    m = episode(start=(0.0, 0.0, -CFG.insert_depth_mm, 0.0, 0.0))
+    with pytest.raises(Abort) as exc:
+        drive(m, verify_walls(m, 0.0), lambda k, t: reading(t))
+    assert exc.value.kind is FaultKind.NOT_PROVEN and "no wall" in str(exc.value)
+    assert m.evidence.walls is not None and m.evidence.walls.missing and not m.evidence.proven
+
+
+def test_walls_at_the_clearance_prove_the_insertion():
+    """A bore of radius R1 around the start: the probes meet it at the clearance on every side."""
+    m = episode(start=(0.0, 0.0, -CFG.insert_depth_mm, 0.0, 0.0))
+    clearance = TUBE.inner_radius_mm - PEG.radius_mm
+    k_lat = 50.0  # N/mm
+
+    def world(k, t):
+        x, y = t.x_mm, t.y_mm
+        rho = math.hypot(x, y)
+        if rho <= clearance:
+            return reading(t)
+        push = k_lat * (rho - clearance)
+        return reading(t.moved(x_mm=x * clearance / rho, y_mm=y * clearance / rho),
+                       lateral=(-push * x / rho, -push * y / rho))
+
+    proof = drive(m, verify_walls(m, 30.0), world)
+    assert proof.ok and not proof.missing
+    assert proof.span_mm == pytest.approx(2 * clearance, abs=0.1)
