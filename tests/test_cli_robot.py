@@ -92,9 +92,10 @@ def test_robot_files(tmp_path):
                "--frequency", "500")
     script = (tmp_path / "pegtube_servo.script").read_text()
     assert proc.returncode == 0 and "while stale < 100:" in script and "t=0.002" in script
-    proc = cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--period", "0.004")
+    pc = ["--pc-ip", "10.1.1.5"]
+    proc = cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--period", "0.004", *pc)
     assert proc.returncode == 0 and "#IPO_FAST" in (tmp_path / "pegtube_rsi.src").read_text()
-    one_line_error(cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--period", "0.01"),
+    one_line_error(cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path), "--period", "0.01", *pc),
                    "an RSI context runs at 0.012 s")
 
 

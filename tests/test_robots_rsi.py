@@ -19,10 +19,11 @@ import pytest
 import pegtube as pt
 from pegtube.control import InsertionConfig, InsertionController, ToolPose
 from pegtube.control.robot import rot_from_tool, tool_from_rot
-from pegtube.robots import RsiConfig, RsiControllerEmulator, RsiError, RsiRobot
+from pegtube.robots import GuardLimits, RsiConfig, RsiError, RsiRobot
 from pegtube.robots.kuka_rsi import abc_from_rot, format_sen, parse_rob, parse_sen, rot_from_abc
 from pegtube.robots.robot_files import krl_program, rsi_ethernet_config
 from pegtube.sim import CellConfig, SimCell
+from pegtube.sim.peers import RsiControllerEmulator
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 VERTICAL = (0.0, 180.0, 0.0)  # a tool pointing down, as on a real flange
@@ -30,7 +31,10 @@ PEERS = Path(__file__).parent / "peers"
 
 
 def lo(**kw):
-    base = dict(bind_host="127.0.0.1", bind_port=0, vertical_abc_deg=VERTICAL, timeout_s=5.0)
+    """An adapter on loopback; keyword arguments named like :class:`GuardLimits` fields go to its limits."""
+    limits = {k: kw.pop(k) for k in [k for k in kw if k in GuardLimits.__dataclass_fields__]}
+    base = dict(bind_host="127.0.0.1", bind_port=0, vertical_abc_deg=VERTICAL, timeout_s=5.0,
+                limits=GuardLimits(**limits))
     base.update(kw)
     return RsiConfig(**base)
 

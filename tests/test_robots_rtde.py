@@ -18,7 +18,7 @@ import pytest
 import pegtube as pt
 from fakes import ScriptedRobot
 from pegtube.control import InsertionConfig, InsertionController
-from pegtube.robots import RtdeConfig, RtdeControllerEmulator, RtdeError, RtdeRobot, urscript
+from pegtube.robots import GuardLimits, RtdeConfig, RtdeError, RtdeRobot, urscript
 from pegtube.robots.ur_rtde import (
     DATA_PACKAGE,
     GET_URCONTROL_VERSION,
@@ -33,6 +33,7 @@ from pegtube.robots.ur_rtde import (
     text_message,
 )
 from pegtube.sim import CellConfig, SimCell
+from pegtube.sim.peers import RtdeControllerEmulator
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 PEERS = Path(__file__).parent / "peers"
@@ -104,15 +105,19 @@ def _episode_peer(**kw):
 
 def _cfg(peer, **kw):
     base = dict(host="127.0.0.1", port=peer.address[1], frequency_hz=1 / 0.012, timeout_s=2.0,
-                max_step_mm=1.0, connect_timeout_s=5.0)
+                limits=GuardLimits(max_step_mm=1.0), connect_timeout_s=5.0)
     base.update(kw)
     return RtdeConfig(**base)
+
+
+#: limits that let a scripted robot (which does not follow) run: only the link's reading is tested
+LOOSE = GuardLimits(track_tol_mm=1e4, workspace_mm=1e4, max_step_mm=1e3, max_speed_mm_s=1e4)
 
 
 def test_full_episode_through_rtde():
     cell, peer = _episode_peer()
     try:
-        with RtdeRobot(_cfg(peer)) as robot:
+        with RtdeRobot(_cfg(peer)).connect() as robot:
             assert robot.read_pose().z_mm == pytest.approx(cell.read_pose().z_mm, abs=1e-6)
             assert robot.stats.controller_version[0] == 5
             res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
@@ -129,8 +134,7 @@ def test_the_adapter_reads_the_newest_package_when_its_loop_is_slow():
     peer = RtdeControllerEmulator(robot, vertical_rotvec=(0, 0, 0)).start()
     try:
         with RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=125.0,
-                                  require_program=False, track_tol_mm=1e4, workspace_mm=1e4,
-                                  max_step_mm=1e3, max_speed_mm_s=1e4)) as r:
+                                  require_program=False, limits=LOOSE)).connect() as r:
             lags = []
             for _ in range(40):
                 time.sleep(0.03)  # a 30 ms loop against a 125 Hz stream
@@ -146,7 +150,7 @@ def test_cb3_refuses_500_hz_and_a_silent_server_times_out():
     peer = RtdeControllerEmulator(ScriptedRobot(0.002), version=(3, 15, 7, 0)).start()
     try:
         with pytest.raises(RtdeError, match=r"CB3.*at most 125 Hz"):
-            RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=500.0))
+            RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=500.0)).connect()
     finally:
         peer.stop()
     srv = socket.socket()
@@ -156,7 +160,7 @@ def test_cb3_refuses_500_hz_and_a_silent_server_times_out():
     try:
         with pytest.raises(RtdeError, match="no reply from the controller in time"):
             RtdeRobot(RtdeConfig(host="127.0.0.1", port=srv.getsockname()[1], timeout_s=0.3,
-                                 connect_timeout_s=0.5))
+                                 connect_timeout_s=0.5)).connect()
     finally:
         srv.close()
     assert time.monotonic() - t0 < 2.0
@@ -214,7 +218,7 @@ def test_a_server_flooding_text_messages_cannot_hang_the_adapter():
     try:
         with pytest.raises(RtdeError, match="in time"):
             RtdeRobot(RtdeConfig(host="127.0.0.1", port=srv.getsockname()[1], timeout_s=0.3,
-                                 connect_timeout_s=1.0))
+                                 connect_timeout_s=1.0)).connect()
     finally:
         srv.close()
     assert time.monotonic() - t0 < 2.5
@@ -235,7 +239,7 @@ def test_broken_data_packages_are_errors_never_numbers(payload, needle):
     try:
         with pytest.raises(RtdeError, match=needle):
             RtdeRobot(RtdeConfig(host="127.0.0.1", port=srv.getsockname()[1], timeout_s=0.5,
-                                 connect_timeout_s=2.0))
+                                 connect_timeout_s=2.0)).connect()
     finally:
         srv.close()
 
@@ -243,7 +247,7 @@ def test_broken_data_packages_are_errors_never_numbers(payload, needle):
 def test_controller_messages_are_surfaced_and_an_error_stops_the_link():
     _, peer = _episode_peer()
     try:
-        with RtdeRobot(_cfg(peer)) as robot:
+        with RtdeRobot(_cfg(peer)).connect() as robot:
             peer.say("Program pegtube_servo started", 3)
             peer.lockstep = False
             for _ in range(20):
@@ -262,8 +266,7 @@ def test_the_script_watchdog_stops_the_arm_and_the_adapter_notices():
     peer = RtdeControllerEmulator(robot, vertical_rotvec=(0, 0, 0), watchdog_s=0.1).start()
     try:
         with RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=125.0,
-                                  track_tol_mm=1e4, workspace_mm=1e4, max_step_mm=1e3,
-                                  max_speed_mm_s=1e4)) as r:
+                                  limits=LOOSE)).connect() as r:
             r.cycle()
             assert peer.script_state == "servoing"
             time.sleep(0.3)  # pegtube stalls: no new set-point for longer than the watchdog
@@ -295,7 +298,7 @@ def test_urscript_times_hold_on_an_e_series_cycle():
 
 def test_unreachable_controller():
     with pytest.raises(RtdeError, match="cannot reach the RTDE server"):
-        RtdeRobot(RtdeConfig(host="127.0.0.1", port=1, timeout_s=0.5))
+        RtdeRobot(RtdeConfig(host="127.0.0.1", port=1, timeout_s=0.5)).connect()
 
 
 def _cli(*args):

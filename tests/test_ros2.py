@@ -82,14 +82,15 @@ class Proc:
 
 
 def cell_node(*extra):
-    return Proc("-m", "pegtube.robots.ros2_peer", "--offset", *map(str, FIG5), "--max-seconds", "240", *extra)
+    return Proc("-m", "pegtube.sim.peers.ros2", "--offset", *map(str, FIG5), "--max-seconds", "240", *extra)
 
 
 def episode_through_ros2(*node_args):
     """A Fig. 5 episode through the ROS 2 link against a cell node started with ``node_args``."""
     node = cell_node(*node_args)
     try:
-        with Ros2Robot(CFG, simulated_time=True) as robot:  # a lock-step peer: it waits for the targets
+        # a lock-step peer: it waits for the targets
+        with Ros2Robot(CFG, simulated_time=True).connect() as robot:
             return InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
     finally:
         node.close()
@@ -198,12 +199,12 @@ def test_a_second_pose_publisher_is_refused_at_connect_and_while_running():
     try:
         time.sleep(1.0)  # discovery on localhost
         with pytest.raises(Ros2Error, match="2 publishers on /pegtube/tcp_pose"):
-            Ros2Robot(CFG)
+            Ros2Robot(CFG).connect()
     finally:
         imp.close()
     try:
         time.sleep(1.0)  # the impostor's departure is discovered too
-        with Ros2Robot(CFG) as robot:
+        with Ros2Robot(CFG).connect() as robot:
             ctl = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
             state = {"n": 0, "imp": None}
 
@@ -396,7 +397,7 @@ def test_an_impostor_present_before_connect_is_refused_before_anything_moves():
             imp = Impostor()  # present before connect, no time for discovery
             try:
                 try:
-                    robot = Ros2Robot(CFG)
+                    robot = Ros2Robot(CFG).connect()
                 except Ros2Error as exc:
                     refused_at.append(("connect", str(exc)))
                     continue

@@ -13,14 +13,13 @@ import pegtube as pt
 from pegtube.control import FaultKind, InsertionConfig, InsertionController, ToolPose
 from pegtube.sensors import (
     FtSensorConfig,
-    RdtSensorEmulator,
     SensorError,
     SensorRobot,
     open_sensor,
-    sim_source,
     tool_from_sensor,
 )
 from pegtube.sensors.rdt import CMD_BIAS, Record, parse_request, request, status_text
+from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
 LOAD = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])
 

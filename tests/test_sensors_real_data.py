@@ -16,12 +16,11 @@ from pegtube.control.safety import ForceBudget
 from pegtube.robots.check import preflight
 from pegtube.sensors import (
     FtSensorConfig,
-    RdtSensorEmulator,
     SensorError,
     SensorRobot,
     open_sensor,
-    sim_source,
 )
+from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 LOAD = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])

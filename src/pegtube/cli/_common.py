@@ -16,10 +16,17 @@ EXIT_USAGE = 2
 
 
 class _DefaultsFormatter(argparse.HelpFormatter):
-    """Shows an option's default where it has one (not for required ones, flags, or None)."""
+    """Shows an option's default where it has one (not for required ones, flags, or None).
+
+    An option whose default lives elsewhere (a cell file's key: the default is its config
+    dataclass's) carries ``default_text``, a function giving it, called only when help is shown.
+    """
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
+        default_text = getattr(action, "default_text", None)
+        if default_text is not None:
+            return f"{text} (default: {default_text()})"
         d = action.default
         if ("%(default)" in text or action.required or d is None or d is False or d is argparse.SUPPRESS
                 or isinstance(action, argparse._HelpAction)):
@@ -77,8 +84,10 @@ def port(text: str) -> int:
     return v
 
 
-def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = True) -> None:
-    """The peg-and-tube flags every geometric command takes."""
+def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = True,
+              defaults: bool = True) -> None:
+    """The peg-and-tube flags every geometric command takes (``defaults=False``: the optional ones
+    default to None, absent: the cell file's flags, whose defaults are the cell file's)."""
     g = p.add_argument_group("peg and tube [mm]")
     g.add_argument("--peg-radius", type=finite, required=required, metavar="MM", help="peg radius r")
     g.add_argument("--inner-radius", type=finite, required=required, metavar="MM",
@@ -88,11 +97,12 @@ def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = Tr
     outer.add_argument("--plate", action="store_true",
                        help="a hole in a plate (no outer rim) in place of a tube; "
                             "--tube-height is its thickness")
-    g.add_argument("--tube-height", type=finite, default=40.0, metavar="MM", help="tube height H")
-    g.add_argument("--chamfer", type=finite, default=0.0, metavar="MM",
-                   help="radial width of a chamfer on the inner edge (default 0: a sharp edge)")
-    g.add_argument("--chamfer-angle", type=finite, default=45.0, metavar="DEG",
-                   help="the chamfer's angle from the face, 0 < angle <= 45 (default 45)")
+    g.add_argument("--tube-height", type=finite, default=40.0 if defaults else None, metavar="MM",
+                   help="tube height H")
+    g.add_argument("--chamfer", type=finite, default=0.0 if defaults else None, metavar="MM",
+                   help="radial width of a chamfer on the inner edge (0: a sharp edge)")
+    g.add_argument("--chamfer-angle", type=finite, default=45.0 if defaults else None, metavar="DEG",
+                   help="the chamfer's angle from the face, 0 < angle <= 45")
     if tilt:
         g.add_argument("--tilt", type=finite, required=required, metavar="DEG",
                        help="peg tilt from vertical, 0 <= tilt < 45")

@@ -1,4 +1,11 @@
-"""``pegtube insert`` and ``pegtube check``: a real robot (KUKA RSI, UR RTDE), or a dry run of its link."""
+"""``pegtube insert`` and ``pegtube check``: a real robot (KUKA RSI, UR RTDE, ROS 2), or a dry run of
+its link; ``pegtube robot-files``: the robot side of a link.
+
+The link, part and procedure flags are a view of the cell file: each sets one key of it
+(:data:`LINK_FLAGS`, :data:`PARTS_FLAGS`, :data:`SEARCH_FLAGS`, :data:`FT_FLAGS`), an absent flag
+leaves the key out, so its default is the cell file's (its config dataclass's), and the tables
+they build are validated as a file's are. ``--print-config`` prints them as TOML.
+"""
 
 from __future__ import annotations
 
@@ -6,33 +13,108 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from pegtube.cli._common import add_parts, finite, nonneg_int, output_path, port, positive
 from pegtube.errors import PegtubeError
 
+KINDS = ("kuka-rsi", "ur-rtde", "ros2")  # pegtube.robots.cellfile.ROBOT_KINDS, not imported to start fast
+#: link flag (its dest) -> the ``[robot]`` key it sets, for each kind that has it
+LINK_FLAGS: dict[str, dict[str, str]] = {
+    "host": {"kuka-rsi": "bind_host", "ur-rtde": "host"},
+    "port": {"kuka-rsi": "bind_port", "ur-rtde": "port"},
+    "controller_host": {"kuka-rsi": "controller_host"},
+    "mode": {"kuka-rsi": "mode"},
+    "sentype": {"kuka-rsi": "sentype"},
+    "frequency": {"ur-rtde": "frequency_hz", "ros2": "rate_hz"},
+    "vertical": {"kuka-rsi": "vertical_abc_deg", "ur-rtde": "vertical_rotvec", "ros2": "vertical_quat_xyzw"},
+    "timeout": {"kuka-rsi": "timeout_s", "ur-rtde": "timeout_s", "ros2": "timeout_s"},
+}
+#: part flag -> its ``[parts]`` key
+PARTS_FLAGS = {"peg_radius": "peg_radius_mm", "inner_radius": "inner_radius_mm",
+               "outer_radius": "outer_radius_mm", "plate": "plate", "tube_height": "tube_height_mm",
+               "chamfer": "chamfer_mm", "chamfer_angle": "chamfer_angle_deg"}
+#: procedure flag -> its ``[search]`` key
+SEARCH_FLAGS = {"tilt": "tilt_deg", "surface_z": "surface_z_mm", "touch_off": "touch_off",
+                "strategy": "strategy", "method": "method"}
+#: sensor flag -> its ``[ft]`` key (``--ft`` is the table's ``kind``; ``--ft robot``: no table)
+FT_FLAGS = {"ft_host": "host", "ft_port": "port", "ft_rate": "rate_hz",
+            "ft_counts_per_force": "counts_per_force", "ft_counts_per_torque": "counts_per_torque"}
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def _show(v: Any) -> str:
+    if isinstance(v, tuple):
+        return " ".join(_show(x) for x in v)
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _default_texts() -> dict[str, Callable[[], str]]:
+    """The help's "(default: ...)" of every cell flag: the cell file's own, looked up when shown."""
+    def link(dest: str) -> Callable[[], str]:
+        def text() -> str:
+            from pegtube.config_schema import default_of
+            from pegtube.robots.cellfile import LINK_CONFIGS
+
+            return ", ".join(f"{kind} {_show(default_of(LINK_CONFIGS[kind], key))}"
+                             for kind, key in LINK_FLAGS[dest].items())
+        return text
+
+    def of(table: str, key: str) -> Callable[[], str]:
+        def text() -> str:
+            from pegtube.config_schema import default_of
+            from pegtube.control.config import InsertionConfig
+            from pegtube.robots.cellfile import PartsTable, SearchKeys
+            from pegtube.sensors.netft import FtSensorConfig
+
+            cls = {"parts": PartsTable, "search": SearchKeys, "insertion": InsertionConfig,
+                   "ft": FtSensorConfig}[table]
+            return _show(default_of(cls, key))
+        return text
+
+    out = {dest: link(dest) for dest in LINK_FLAGS if dest != "host"}
+    out.update({d: of("parts", k) for d, k in PARTS_FLAGS.items() if d in ("tube_height", "chamfer",
+                                                                           "chamfer_angle")})
+    out.update({"strategy": of("search", "strategy"), "method": of("insertion", "method")})
+    out.update({d: of("ft", k) for d, k in FT_FLAGS.items()})
+
+    def offset() -> str:
+        from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM
+
+        return _show(DRY_RUN_OFFSET_MM)
+
+    out["dry_run_offset"] = offset
+    return out
+
 
 def _link_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="CELL.toml",
                    help="the cell file (robot link, parts, procedure, limits); replaces the flags below")
-    add_parts(p, required=False)
-    g = p.add_argument_group("robot link")
-    g.add_argument("--robot", choices=("kuka-rsi", "ur-rtde"), help="the controller's interface")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the cell file the flags amount to (TOML) and exit: save it, then use --config")
+    add_parts(p, required=False, defaults=False)
+    g = p.add_argument_group("robot link (each flag is a key of the cell file's [robot] table)")
+    g.add_argument("--robot", choices=KINDS, help="the controller's interface: [robot] kind")
     g.add_argument("--host", help="RSI: this PC's address on the robot network (where RSI sends); "
-                                  "RTDE: the controller's address")
-    g.add_argument("--port", type=port, help="RSI: the ETHERNET object's PORT (default 49152); RTDE: 30004")
+                                  "RTDE: the controller's address; needed except with --dry-run")
+    g.add_argument("--port", type=port, help="RSI: the ETHERNET object's PORT; RTDE: the controller's port")
     g.add_argument("--controller-host", help="RSI: accept packets only from this address "
                                              "(default: the first sender)")
-    g.add_argument("--mode", choices=("absolute", "relative"), default="absolute",
+    g.add_argument("--mode", choices=("absolute", "relative"),
                    help="RSI correction mode: must match RSI_ON(#ABSOLUTE/#RELATIVE) in the KRL")
-    g.add_argument("--sentype", default="PEGTUBE", help="RSI: the SENTYPE of the ethernet config")
-    g.add_argument("--frequency", type=positive, default=125.0,
-                   help="RTDE output rate [Hz] (at most 125 on CB3, 500 on e-Series)")
-    g.add_argument("--vertical", type=finite, nargs=3, metavar="V",
-                   help="TCP orientation with the peg vertical: KUKA A B C [deg] or UR rotation vector "
-                        "[rad] (default: tool pointing down)")
-    g.add_argument("--timeout", type=positive, default=1.0, help="longest wait for a packet [s]")
+    g.add_argument("--sentype", help="RSI: the SENTYPE of the ethernet config")
+    g.add_argument("--frequency", type=positive,
+                   help="RTDE output rate [Hz] (at most 125 on CB3, 500 on e-Series); ROS 2: the "
+                        "target's rate")
+    g.add_argument("--vertical", type=finite, nargs="+", metavar="V",
+                   help="TCP orientation with the peg vertical: KUKA A B C [deg], UR rotation vector [rad] "
+                        "or ROS 2 quaternion x y z w (a tool pointing down)")
+    g.add_argument("--timeout", type=positive, help="longest wait for a packet in a cycle [s]")
     g.add_argument("--surface-z", type=finite, metavar="MM",
                    help="height of the tube's top face in the robot base frame")
     g.add_argument("--touch-off", action="store_true",
@@ -40,10 +122,10 @@ def _link_args(p: argparse.ArgumentParser) -> None:
     f = p.add_argument_group("external F/T sensor (instead of the robot's own force reading)")
     f.add_argument("--ft", choices=("robot", "ati", "netft", "onrobot"), default="robot",
                    help="where the force comes from: the robot link, an ATI Net F/T (ati or netft), an "
-                        "OnRobot/OptoForce box")
-    f.add_argument("--ft-host", default="192.168.1.1", help="the sensor box's address")
-    f.add_argument("--ft-port", type=port, default=49152, help="the box's RDT port")
-    f.add_argument("--ft-rate", type=positive, default=1000.0, help="the box's sample rate [Hz]")
+                        "OnRobot/OptoForce box ([ft] kind)")
+    f.add_argument("--ft-host", help="the sensor box's address")
+    f.add_argument("--ft-port", type=port, help="the box's RDT port")
+    f.add_argument("--ft-rate", type=positive, help="the box's sample rate [Hz]")
     f.add_argument("--ft-counts-per-force", type=positive,
                    help="counts per N (ATI: read from the box's netftapi2.xml if not given)")
     f.add_argument("--ft-counts-per-torque", type=positive, help="counts per N m (as above)")
@@ -54,22 +136,30 @@ def _link_args(p: argparse.ArgumentParser) -> None:
     d.add_argument("--dry-run", action="store_true",
                    help="talk the real protocol on 127.0.0.1 to pegtube's controller peer driving the "
                         "simulated cell, instead of a robot")
-    d.add_argument("--dry-run-offset", type=finite, nargs=2, default=(-7.53, -7.2), metavar=("CX", "CY"),
-                   help="start offset of the simulated peg [mm]")
+    d.add_argument("--dry-run-offset", type=finite, nargs=2, metavar=("CX", "CY"),
+                   help="start offset of the simulated peg from the tube axis [mm]")
     d.add_argument("--seed", type=nonneg_int, default=0, help="seed of the simulated cell")
 
 
+def _attach_default_texts(p: argparse.ArgumentParser) -> None:
+    texts = _default_texts()
+    for action in p._actions:
+        if action.dest in texts:
+            action.default_text = texts[action.dest]  # type: ignore[attr-defined]
+
+
 def register(sub: Any) -> None:
-    ip = sub.add_parser("insert", help="search and insert on a real robot (KUKA RSI or UR RTDE)")
+    ip = sub.add_parser("insert", help="search and insert on a real robot (KUKA RSI, UR RTDE or ROS 2)")
     _link_args(ip)
     ip.add_argument("--strategy", choices=("depth", "spiral", "force", "particle", "adaptive"),
-                    default="depth", help="search strategy")
-    ip.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"), default="auto",
-                    help="localization method of the depth strategy")
+                    help="search strategy ([search] strategy)")
+    ip.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"),
+                    help="localization method of the depth strategy ([search] method)")
     ip.add_argument("--json", action="store_true", help="print the result record as JSON")
     ip.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
     ip.add_argument("--save", metavar="FILE.json", help="save the full result record")
     ip.set_defaults(func=cmd_insert)
+    _attach_default_texts(ip)
 
     ck = sub.add_parser("check", help="preflight: connect, hold still, report the link and the sensor; "
                                       "exits 1 if anything is off")
@@ -80,25 +170,35 @@ def register(sub: Any) -> None:
                          "robot follows (verifies the correction mode and the orientation rule)")
     ck.add_argument("--json", action="store_true", help="print the report as JSON")
     ck.set_defaults(func=cmd_check)
+    _attach_default_texts(ck)
 
     rf = sub.add_parser("robot-files", help="write the robot-side files of a link (KRL and RSI ethernet "
-                                            "config, or the URScript)")
-    rf.add_argument("--robot", choices=("kuka-rsi", "ur-rtde"), required=True, help="the link")
+                                            "config, or the URScript), from a cell file or flags")
+    rf.add_argument("--config", metavar="CELL.toml", help="the cell file whose link the files are for")
+    rf.add_argument("--robot", choices=("kuka-rsi", "ur-rtde"), help="the link (instead of --config)")
     rf.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    rf.add_argument("--pc-ip", default="192.168.1.10", help="RSI: this PC's address on the robot network")
-    rf.add_argument("--port", type=port, default=49152, help="RSI: the port pegtube listens on")
-    rf.add_argument("--mode", choices=("absolute", "relative"), default="absolute",
-                    help="RSI correction mode")
-    rf.add_argument("--sentype", default="PEGTUBE", help="RSI: the SENTYPE")
-    rf.add_argument("--start-timeout", type=positive, default=30.0,
+    rf.add_argument("--pc-ip", help="RSI: this PC's address on the robot network ([robot] bind_host)")
+    rf.add_argument("--port", type=port, help="RSI: the port pegtube listens on ([robot] bind_port)")
+    rf.add_argument("--mode", choices=("absolute", "relative"), help="RSI correction mode ([robot] mode)")
+    rf.add_argument("--sentype", help="RSI: the SENTYPE ([robot] sentype)")
+    rf.add_argument("--period", type=positive,
+                    help="RSI: the sensor cycle [s]: 0.012 (#IPO) or 0.004 (#IPO_FAST) ([robot] period_s)")
+    rf.add_argument("--frequency", type=positive,
+                    help="UR: the RTDE rate pegtube runs at [Hz]; servoj's time is its period "
+                         "([robot] frequency_hz)")
+    rf.add_argument("--start-timeout", type=positive,
                     help="UR: how long the script waits for pegtube's first set-point [s]")
-    rf.add_argument("--watchdog", type=positive, default=0.1,
+    rf.add_argument("--watchdog", type=positive,
                     help="UR: the script stops the arm after this long without a new set-point [s]")
-    rf.add_argument("--frequency", type=positive, default=125.0,
-                    help="UR: the RTDE rate pegtube runs at [Hz] (servoj's time is its period)")
-    rf.add_argument("--period", type=positive, default=0.012,
-                    help="RSI: the sensor cycle [s]: 0.012 (#IPO) or 0.004 (#IPO_FAST)")
     rf.set_defaults(func=cmd_robot_files)
+    texts = {"port": ("kuka-rsi", "bind_port"), "mode": ("kuka-rsi", "mode"),
+             "sentype": ("kuka-rsi", "sentype"), "period": ("kuka-rsi", "period_s"),
+             "frequency": ("ur-rtde", "frequency_hz")}
+    for action in rf._actions:
+        if action.dest in texts:
+            action.default_text = _robot_default(*texts[action.dest])
+        elif action.dest in ("start_timeout", "watchdog"):
+            action.default_text = _script_default(action.dest + "_s")
 
     rs = sub.add_parser(
         "ros2-serve",
@@ -121,62 +221,112 @@ def register(sub: Any) -> None:
     rs.set_defaults(func=cmd_ros2_serve)
 
 
-def cell_from_args(args: argparse.Namespace) -> Any:
-    """The cell file, or the same built from the flags (validated the same way)."""
-    from pegtube.robots.cellfile import cell_from_mapping, load_cell
+def _robot_default(kind: str, key: str) -> Callable[[], str]:
+    def text() -> str:
+        from pegtube.config_schema import default_of
+        from pegtube.robots.cellfile import LINK_CONFIGS
 
+        return _show(default_of(LINK_CONFIGS[kind], key))
+    return text
+
+
+def _script_default(name: str) -> Callable[[], str]:
+    def text() -> str:
+        import inspect
+
+        from pegtube.robots.ur_rtde import urscript
+
+        return _show(inspect.signature(urscript).parameters[name].default)
+    return text
+
+
+def cell_tables(args: argparse.Namespace) -> dict[str, Any]:
+    """The tables of the cell file the flags amount to (or of ``--config``'s file), unvalidated.
+
+    Every flag given sets its key; an absent one leaves it out (the cell file's default).
+
+    Raises:
+        PegtubeError: a flag missing, two that exclude each other, or a flag that is not a
+            setting of the chosen ``--robot``.
+    """
+    from pegtube.robots.cellfile import read_toml
+
+    cell_flags = [*LINK_FLAGS, *PARTS_FLAGS, *SEARCH_FLAGS, *FT_FLAGS, "robot"]
+    # a flag is given when it is not None (nor False for a switch): 0 is a value
+    given = {d: v for d in cell_flags if (v := getattr(args, d, None)) is not None and v is not False}
     if args.config:
-        used = [f for f in ("robot", "host", "peg_radius", "surface_z") if getattr(args, f, None) is not None]
-        if used or args.touch_off:
-            flag = used[0].replace("_", "-") if used else ""
-            raise PegtubeError(f"--config replaces the link and part flags; remove --{flag}"
-                               if used else "--config replaces --touch-off: set touch_off in the file")
-        return load_cell(args.config)
+        if given or args.ft != "robot":
+            flag = _flag(next(iter(given))) if given else "--ft"
+            raise PegtubeError(f"--config replaces the link, part and procedure flags; remove {flag} (or set "
+                               "its key in the file)")
+        return read_toml(args.config)
     needed = ("robot", "peg_radius", "inner_radius", "tilt")
-    missing = [f"--{f.replace('_', '-')}" for f in needed if getattr(args, f, None) is None]
-    if args.outer_radius is None and not args.plate:
+    missing = [_flag(f) for f in needed if f not in given]
+    if "outer_radius" not in given and "plate" not in given:
         missing.append("--outer-radius (or --plate)")
     if missing:
         raise PegtubeError(f"give --config CELL.toml, or the flags {', '.join(missing)}")
-    if args.surface_z is None and not args.touch_off:
+    if "surface_z" not in given and "touch_off" not in given:
         raise PegtubeError("give --surface-z MM (the tube top's height in the robot base frame) or "
                            "--touch-off; pegtube never assumes a surface height")
-    if args.surface_z is not None and args.touch_off:
+    if "surface_z" in given and "touch_off" in given:
         raise PegtubeError("give --surface-z or --touch-off, not both")
-    if args.host is None and not args.dry_run:
-        raise PegtubeError(f"--robot {args.robot} needs --host: "
-                           + ("this PC's address on the robot network" if args.robot == "kuka-rsi"
+    kind = args.robot
+    if "host" not in given and kind != "ros2" and not args.dry_run:
+        raise PegtubeError(f"--robot {kind} needs --host: "
+                           + ("this PC's address on the robot network" if kind == "kuka-rsi"
                               else "the address of the UR controller"))
-    robot: dict[str, Any] = {"kind": args.robot, "timeout_s": args.timeout}
-    if args.robot == "kuka-rsi":
-        robot.update(bind_host=args.host or "127.0.0.1", bind_port=args.port or 49152, mode=args.mode,
-                     sentype=args.sentype, vertical_abc_deg=list(args.vertical or (0.0, 180.0, 0.0)))
-        if args.controller_host:
-            robot["controller_host"] = args.controller_host
-    else:
-        robot.update(host=args.host or "127.0.0.1", port=args.port or 30004, frequency_hz=args.frequency,
-                     vertical_rotvec=list(args.vertical or (math.pi, 0.0, 0.0)))
-    search: dict[str, Any] = {"tilt_deg": args.tilt}
-    if getattr(args, "strategy", None):
-        search.update(strategy=args.strategy, method=args.method)
-    if args.touch_off:
-        search["touch_off"] = True
-    else:
-        search["surface_z_mm"] = args.surface_z
-    data: dict[str, Any] = {"robot": robot, "parts": {
-        "peg_radius_mm": args.peg_radius, "inner_radius_mm": args.inner_radius,
-        **({"plate": True} if args.plate else {"outer_radius_mm": args.outer_radius}),
-        "tube_height_mm": args.tube_height, "chamfer_mm": args.chamfer,
-        "chamfer_angle_deg": args.chamfer_angle}, "search": search}
+    robot: dict[str, Any] = {"kind": kind}
+    for dest, keys in LINK_FLAGS.items():
+        if dest in given:
+            if kind not in keys:
+                raise PegtubeError(f"{_flag(dest)} is not a setting of --robot {kind} (only of "
+                                   f"{', '.join(keys)})")
+            v = given[dest]
+            robot[keys[kind]] = list(v) if isinstance(v, list | tuple) else v
+    data: dict[str, Any] = {
+        "robot": robot,
+        "parts": {key: given[d] for d, key in PARTS_FLAGS.items() if d in given},
+        "search": {key: given[d] for d, key in SEARCH_FLAGS.items() if d in given},
+    }
+    ft = {key: given[d] for d, key in FT_FLAGS.items() if d in given}
     if args.ft != "robot":
-        ft: dict[str, Any] = {"kind": "ati" if args.ft == "netft" else args.ft, "host": args.ft_host,
-                              "port": args.ft_port, "rate_hz": args.ft_rate}
-        if args.ft_counts_per_force:
-            ft["counts_per_force"] = args.ft_counts_per_force
-        if args.ft_counts_per_torque:
-            ft["counts_per_torque"] = args.ft_counts_per_torque
-        data["ft"] = ft
-    return cell_from_mapping(data, "flags")
+        data["ft"] = {"kind": args.ft, **ft}
+    elif ft:
+        first = next(d for d in FT_FLAGS if d in given)
+        raise PegtubeError(f"{_flag(first)} needs --ft ati, netft or onrobot")
+    return data
+
+
+def cell_from_args(args: argparse.Namespace) -> Any:
+    """The cell file, or the same built from the flags (validated the same way)."""
+    from pegtube.robots.cellfile import cell_from_mapping
+
+    return cell_from_mapping(cell_tables(args), args.config or "flags")
+
+
+def print_config(args: argparse.Namespace) -> int:
+    """``--print-config``: the cell file the flags amount to, validated, on stdout."""
+    from pegtube.config_schema import to_toml
+    from pegtube.robots.cellfile import cell_from_mapping
+
+    tables = cell_tables(args)
+    cell_from_mapping(tables, args.config or "flags")  # the errors of a run: a printed file is valid
+    print(to_toml(tables), end="")
+    return 0
+
+
+def open_link(cell: Any, args: argparse.Namespace) -> Any:
+    """The cell's robot, connected (a context manager): the real link, or with ``--dry-run`` the
+    same link against the simulated cell (:func:`pegtube.sim.dryrun.open_dry_run`)."""
+    if args.dry_run:
+        from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM, open_dry_run
+
+        offset = tuple(args.dry_run_offset) if args.dry_run_offset else DRY_RUN_OFFSET_MM
+        return open_dry_run(cell, offset, seed=args.seed)
+    from pegtube.robots.cellfile import open_robot
+
+    return open_robot(cell)
 
 
 def say(args: argparse.Namespace, msg: str) -> None:
@@ -218,8 +368,9 @@ def describe_link(cell: Any) -> str:
 
 def cmd_insert(args: argparse.Namespace) -> int:
     from pegtube.control import InsertionController, RobotError
-    from pegtube.robots.cellfile import open_robot
 
+    if args.print_config:
+        return print_config(args)
     plot = output_path(args.plot, (".png", ".pdf", ".svg"), "--plot")
     save = output_path(args.save, (".json",), "--save")
     cell = cell_from_args(args)
@@ -233,8 +384,7 @@ def cmd_insert(args: argparse.Namespace) -> int:
     where = "dry run: on 127.0.0.1 against the simulated cell" if args.dry_run else describe_link(cell)
     say(args, f"connecting to the {cell.kind} link ({where})")
     try:
-        with open_robot(cell, dry_run=args.dry_run, dry_run_offset_mm=tuple(args.dry_run_offset),
-                        seed=args.seed) as robot:
+        with open_link(cell, args) as robot:
             res = InsertionController(robot, cell.peg, cell.tube, cell.insertion,
                                       log=None if args.json else print, strategy=cell.make_strategy()).run()
             sim = getattr(robot, "dry_run_cell", None)
@@ -267,9 +417,10 @@ def cmd_insert(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from pegtube.control import RobotError
-    from pegtube.robots.cellfile import open_robot
     from pegtube.robots.check import preflight
 
+    if args.print_config:
+        return print_config(args)
     cell = cell_from_args(args)
     if args.dry_run:
         from pegtube.cli._common import require_mujoco
@@ -279,8 +430,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     if not (args.dry_run and cell.ft is None):
         say(args, f"control loop: {loop_priority(cell, args)}")
     try:
-        with open_robot(cell, dry_run=args.dry_run, dry_run_offset_mm=tuple(args.dry_run_offset),
-                        seed=args.seed) as robot:
+        with open_link(cell, args) as robot:
             rep = preflight(robot, cell.insertion, args.seconds, jog=args.jog)
     except RobotError as exc:
         sys.stderr.write(f"pegtube: robot link failed: {exc}\n")
@@ -296,14 +446,41 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_robot_files(args: argparse.Namespace) -> int:
+    from pegtube.robots.cellfile import load_cell
     from pegtube.robots.kuka_rsi import RsiConfig
-    from pegtube.robots.robot_files import servo_time_for, write_robot_files
+    from pegtube.robots.robot_files import write_robot_files
+    from pegtube.robots.ur_rtde import RtdeConfig
 
-    rsi = RsiConfig(bind_host=args.pc_ip, bind_port=args.port, mode=args.mode, sentype=args.sentype,
-                    period_s=args.period)
-    for path in write_robot_files(args.robot, args.out, rsi=rsi, pc_ip=args.pc_ip,
-                                  start_timeout_s=args.start_timeout, watchdog_s=args.watchdog,
-                                  servo_time_s=servo_time_for(args.frequency)):
+    link_flags = {"pc_ip": "bind_host", "port": "bind_port", "mode": "mode", "sentype": "sentype",
+                  "period": "period_s", "frequency": "frequency_hz"}
+    given = {d: getattr(args, d) for d in link_flags if getattr(args, d) is not None}
+    if args.config:
+        if given or args.robot:
+            flag = _flag(next(iter(given), "robot"))
+            raise PegtubeError(f"--config replaces the link flags; remove {flag}")
+        cell = load_cell(args.config)
+        if cell.kind == "ros2":
+            raise PegtubeError(f"{args.config}: a ROS 2 cell has no robot-side files (its driver is the "
+                               "robot side)")
+        kind, link = cell.kind, cell.robot
+    else:
+        if args.robot is None:
+            raise PegtubeError("give --config CELL.toml or --robot kuka-rsi|ur-rtde")
+        kind = args.robot
+        mine = ("pc_ip", "port", "mode", "sentype", "period") if kind == "kuka-rsi" else ("frequency",)
+        script = [d for d in ("start_timeout", "watchdog") if getattr(args, d) is not None]
+        other = [d for d in (*given, *(script if kind == "kuka-rsi" else ())) if d not in mine]
+        if other:
+            raise PegtubeError(f"{_flag(other[0])} is not a setting of --robot {kind}")
+        if kind == "kuka-rsi" and "pc_ip" not in given:
+            raise PegtubeError("--robot kuka-rsi needs --pc-ip: this PC's address on the robot network "
+                               "(the ETHERNET object's IP_NUMBER; bind_host in a cell file), or --config")
+        table = {link_flags[d]: v for d, v in given.items()}
+        link = (RsiConfig if kind == "kuka-rsi" else RtdeConfig).from_mapping(table, "flags: [robot]")
+    paths = write_robot_files(kind, args.out, rsi=link if isinstance(link, RsiConfig) else None,
+                              rtde=link if isinstance(link, RtdeConfig) else None,
+                              start_timeout_s=args.start_timeout, watchdog_s=args.watchdog)
+    for path in paths:
         print(f"written {path}")
     return 0
 

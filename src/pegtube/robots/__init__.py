@@ -1,25 +1,22 @@
 """Adapters from the :class:`pegtube.control.Robot` protocol to real controllers (KUKA RSI, UR RTDE,
-ROS 2 topics), and their peers."""
+ROS 2 topics), their limits, the cell file and the robot-side files. The controllers' side, for dry
+runs and tests, is the simulation's (:mod:`pegtube.sim.peers`)."""
 
+from pegtube.robots.guard import GuardLimits
 from pegtube.robots.kuka_rsi import RsiConfig, RsiError, RsiRobot
 from pegtube.robots.ros2 import Ros2Config, Ros2Error, Ros2Robot
-from pegtube.robots.ros2_peer import Ros2CellNode
-from pegtube.robots.rsi_peer import RsiControllerEmulator
-from pegtube.robots.rtde_peer import RtdeControllerEmulator
 from pegtube.robots.ur_rtde import URSCRIPT, RtdeConfig, RtdeError, RtdeRobot, urscript
 
 __all__ = [
     "URSCRIPT",
-    "Ros2CellNode",
+    "GuardLimits",
     "Ros2Config",
     "Ros2Error",
     "Ros2Robot",
     "RsiConfig",
-    "RsiControllerEmulator",
     "RsiError",
     "RsiRobot",
     "RtdeConfig",
-    "RtdeControllerEmulator",
     "RtdeError",
     "RtdeRobot",
     "urscript",

@@ -1,15 +1,16 @@
 """A real cell in one file: the robot link, the parts, the procedure and every limit.
 
-``pegtube insert --config cell.toml`` and ``pegtube check --config cell.toml`` read it; it is
-validated on load, with one-line errors that name the table and key::
+``pegtube insert --config cell.toml`` and ``pegtube check --config cell.toml`` read it (their
+flags build the same tables: ``--print-config`` prints them); it is validated on load, with
+one-line errors that name the table and key::
 
-    [robot]                       # the link: kind plus any RsiConfig / RtdeConfig field
-    kind = "kuka-rsi"             # or "ur-rtde"
+    [robot]                       # the link: kind plus any RsiConfig / RtdeConfig / Ros2Config field
+    kind = "kuka-rsi"             # or "ur-rtde", "ros2"
     bind_host = "192.168.1.10"    # RSI: this PC on the robot network (the ETHERNET IP_NUMBER)
     bind_port = 49152
     mode = "absolute"             # RSI_ON(#ABSOLUTE) in the KRL
-    sentype = "PEGTUBE"
-    vertical_abc_deg = [0.0, 180.0, 0.0]
+    [robot.limits]                # optional: any GuardLimits field, the same for every link
+    max_step_mm = 0.5
 
     [parts]
     peg_radius_mm = 9.42
@@ -29,20 +30,22 @@ validated on load, with one-line errors that name the table and key::
     host = "192.168.1.1"
     rate_hz = 1000.0
 
-:func:`open_robot` turns it into a connected robot, or, with ``dry_run``, into the same link on
-127.0.0.1 against pegtube's controller peer driving the simulated cell (and, with ``[ft]``, an
-emulated sensor box streaming the cell's force).
+Every table is read by :func:`pegtube.config_schema.from_mapping` into its dataclass, whose
+defaults are the only ones. :func:`open_robot` turns a cell into a connected robot; a dry run
+(the same link against the simulated cell) is the simulation's, :func:`pegtube.sim.dryrun.open_dry_run`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import tomllib
-from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from pegtube.config_schema import from_mapping
 from pegtube.control.config import InsertionConfig
 from pegtube.control.robot import Robot
 from pegtube.control.strategies import STRATEGIES, SearchStrategy, make_strategy
@@ -55,6 +58,77 @@ from pegtube.robots.ur_rtde import RtdeConfig
 from pegtube.sensors.netft import FtSensorConfig
 
 ROBOT_KINDS = ("kuka-rsi", "ur-rtde", "ros2")
+#: each kind's configuration, and its link (module, class: imported when a cell is opened)
+LINK_CONFIGS: dict[str, type[RsiConfig] | type[RtdeConfig] | type[Ros2Config]] = {
+    "kuka-rsi": RsiConfig, "ur-rtde": RtdeConfig, "ros2": Ros2Config}
+LINKS = {"kuka-rsi": ("pegtube.robots.kuka_rsi", "RsiRobot"),
+         "ur-rtde": ("pegtube.robots.ur_rtde", "RtdeRobot"),
+         "ros2": ("pegtube.robots.ros2", "Ros2Robot")}
+
+
+@dataclass(frozen=True)
+class CellTables:
+    """The tables of a cell file (each read into its own dataclass by :func:`cell_from_mapping`)."""
+
+    robot: dict[str, Any]
+    parts: dict[str, Any]
+    search: dict[str, Any]
+    ft: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class PartsTable:
+    """The ``[parts]`` table: the peg and the tube, or a hole in a plate. Lengths mm, angles deg.
+
+    The defaults are :class:`pegtube.geometry.Tube`'s.
+    """
+
+    peg_radius_mm: float
+    inner_radius_mm: float
+    outer_radius_mm: float | None = None
+    plate: bool = False
+    tube_height_mm: float = Tube.height_mm
+    chamfer_mm: float = Tube.chamfer_mm
+    chamfer_angle_deg: float = Tube.chamfer_angle_deg
+
+    def __post_init__(self) -> None:
+        plate = check_bool("plate", self.plate)
+        if plate and self.outer_radius_mm is not None:
+            raise PegtubeError("plate = true has no outer rim: remove outer_radius_mm")
+        if not plate and self.outer_radius_mm is None:
+            raise PegtubeError("outer_radius_mm is required (or plate = true)")
+        for k in ("peg_radius_mm", "inner_radius_mm", *(() if plate else ("outer_radius_mm",))):
+            check_number(k, getattr(self, k), lo=0.0, lo_open=True)
+        check_cell_parts(*self.peg_and_tube())
+
+    def peg_and_tube(self) -> tuple[Peg, Tube]:
+        """The parts (validated: a 100 m peg is a unit mistake, :func:`check_cell_parts`)."""
+        outer = None if self.plate else self.outer_radius_mm
+        return Peg(self.peg_radius_mm), Tube(self.inner_radius_mm, outer, self.tube_height_mm,
+                                              chamfer_mm=self.chamfer_mm,
+                                              chamfer_angle_deg=self.chamfer_angle_deg)
+
+
+@dataclass(frozen=True)
+class SearchKeys:
+    """The keys of ``[search]`` that are the cell file's own (the rest is :class:`InsertionConfig`).
+
+    Attributes:
+        strategy: the search strategy (:data:`pegtube.control.strategies.STRATEGIES`).
+        strategy_options: its keyword options (a sub-table).
+        touch_off: find the surface by a guarded touch-off instead of ``surface_z_mm``.
+    """
+
+    strategy: str = "depth"
+    strategy_options: dict[str, Any] = field(default_factory=dict)
+    touch_off: bool = False
+
+    def __post_init__(self) -> None:
+        check_choice("strategy", self.strategy, tuple(STRATEGIES))
+        check_bool("touch_off", self.touch_off)
+
+
+SEARCH_KEYS = tuple(f.name for f in fields(SearchKeys))
 
 
 @dataclass(frozen=True)
@@ -69,7 +143,8 @@ class CellFile:
             file must ask for explicitly).
         strategy: the search strategy's name; ``strategy_options`` its keyword options.
         ft: an external F/T sensor (the link then reads no force of its own), or None.
-        source: where it was read from (for messages).
+        source: where it was read from (for messages; not part of the configuration: a cell
+            from flags equals the same cell from a file).
     """
 
     kind: str
@@ -80,7 +155,7 @@ class CellFile:
     strategy: str = "depth"
     strategy_options: tuple[tuple[str, Any], ...] = ()
     ft: FtSensorConfig | None = None
-    source: str = "<flags>"
+    source: str = field(default="<flags>", compare=False)
 
     def make_strategy(self) -> SearchStrategy:
         opts = dict(self.strategy_options)
@@ -90,80 +165,39 @@ class CellFile:
         return make_strategy(self.strategy, **opts)
 
 
-def _table(data: dict[str, Any], name: str, where: str, required: bool = True) -> dict[str, Any]:
-    t = data.get(name)
-    if t is None:
-        if required:
-            raise PegtubeError(f"{where}: the [{name}] table is missing")
-        return {}
-    if not isinstance(t, dict):
-        raise PegtubeError(f"{where}: [{name}] must be a table, got {t!r}")
-    return dict(t)
-
-
 def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
-    """Validate a cell description (a parsed TOML document)."""
-    if not isinstance(data, dict):
-        raise PegtubeError(f"{where}: not a table")
-    unknown = sorted(set(data) - {"robot", "parts", "search", "ft"})
-    if unknown:
-        raise PegtubeError(f"{where}: unknown tables {unknown}; allowed: robot, parts, search, ft")
-    robot = _table(data, "robot", where)
+    """Validate a cell description (a parsed TOML document).
+
+    Raises:
+        PegtubeError: one line naming ``where``, the table, the key and what is allowed.
+    """
+    tables = from_mapping(CellTables, data, where)
+    robot = dict(tables.robot)
     kind = check_choice(f"{where}: [robot] kind", robot.pop("kind", None), ROBOT_KINDS)
-    link: RsiConfig | RtdeConfig | Ros2Config
-    if kind == "kuka-rsi":
-        link = RsiConfig.from_mapping(robot, f"{where}: [robot]")
-    elif kind == "ur-rtde":
-        link = RtdeConfig.from_mapping(robot, f"{where}: [robot]")
-    else:
-        link = Ros2Config.from_mapping(robot, f"{where}: [robot]")
-    parts = _table(data, "parts", where)
-    bad = sorted(set(parts) - {"peg_radius_mm", "inner_radius_mm", "outer_radius_mm", "plate",
-                               "tube_height_mm", "chamfer_mm", "chamfer_angle_deg"})
-    if bad:
-        raise PegtubeError(f"{where}: [parts] unknown keys {bad}; allowed: peg_radius_mm, inner_radius_mm, "
-                           "outer_radius_mm or plate, tube_height_mm, chamfer_mm, chamfer_angle_deg")
-    try:
-        plate = check_bool("[parts] plate", parts.get("plate", False))
-        if plate and "outer_radius_mm" in parts:
-            raise PegtubeError("[parts] plate = true has no outer rim: remove outer_radius_mm")
-        for k in ("peg_radius_mm", "inner_radius_mm", *(() if plate else ("outer_radius_mm",))):
-            if k not in parts:
-                alt = " (or plate = true)" if k == "outer_radius_mm" else ""
-                raise PegtubeError(f"[parts] {k} is required{alt}")
-            check_number(f"[parts] {k}", parts[k], lo=0.0, lo_open=True)
-        peg = Peg(parts["peg_radius_mm"])
-        tube = Tube(parts["inner_radius_mm"], None if plate else parts["outer_radius_mm"],
-                    parts.get("tube_height_mm", 40.0), chamfer_mm=parts.get("chamfer_mm", 0.0),
-                    chamfer_angle_deg=parts.get("chamfer_angle_deg", 45.0))
-        check_cell_parts(peg, tube)
-    except PegtubeError as exc:
-        raise PegtubeError(f"{where}: {exc}") from None
-    search = _table(data, "search", where)
-    strategy = search.pop("strategy", "depth")
-    check_choice(f"{where}: [search] strategy", strategy, tuple(STRATEGIES))
-    options = search.pop("strategy_options", {})
-    if not isinstance(options, dict):
-        raise PegtubeError(f"{where}: [search] strategy_options must be a table")
-    touch_off = check_bool(f"{where}: [search] touch_off", search.pop("touch_off", False))
-    if "surface_z_mm" in search and touch_off:
+    link = LINK_CONFIGS[kind].from_mapping(robot, f"{where}: [robot]")
+    peg, tube = from_mapping(PartsTable, tables.parts, f"{where}: [parts]").peg_and_tube()
+    search = dict(tables.search)
+    keys = from_mapping(SearchKeys, {k: search.pop(k) for k in SEARCH_KEYS if k in search},
+                        f"{where}: [search]")
+    if "surface_z_mm" in search and keys.touch_off:
         raise PegtubeError(f"{where}: [search] give surface_z_mm or touch_off = true, not both")
-    if "surface_z_mm" not in search and not touch_off:
+    if "surface_z_mm" not in search and not keys.touch_off:
         raise PegtubeError(f"{where}: [search] needs surface_z_mm (the tube top's height in the robot base "
                            "frame) or touch_off = true; pegtube never assumes a surface height")
     ins = InsertionConfig.from_mapping(search, f"{where}: [search]")
     ft = None
-    if "ft" in data:
+    if tables.ft is not None:
         if isinstance(link, Ros2Config):
             raise PegtubeError(
                 f"{where}: [ft] with kind = ros2: the wrench comes from the wrench_topic "
                 "(publish the sensor there, e.g. with its ROS driver)"
             )
-        ft = FtSensorConfig.from_mapping(_table(data, "ft", where), f"{where}: [ft]")
+        ft = FtSensorConfig.from_mapping(tables.ft, f"{where}: [ft]")
         # the force comes from the sensor: the link must not expect (or invent) its own
         link = (replace(link, force_tag=None, force_filtered_tag=None) if isinstance(link, RsiConfig)
                 else replace(link, force_source="none"))
-    cell = CellFile(kind, link, peg, tube, ins, strategy, tuple(sorted(options.items())), ft, where)
+    cell = CellFile(kind, link, peg, tube, ins, keys.strategy, tuple(sorted(keys.strategy_options.items())),
+                    ft, where)
     try:
         cell.make_strategy()
     except (TypeError, PegtubeError) as exc:
@@ -173,10 +207,15 @@ def cell_from_mapping(data: dict[str, Any], where: str = "<cell>") -> CellFile:
 
 def load_cell(path: str | Path) -> CellFile:
     """Read and validate a cell file."""
+    return cell_from_mapping(read_toml(path), str(path))
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML file's tables, or a one-line error."""
     p = Path(path)
     try:
         with open(p, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except IsADirectoryError:
         raise PegtubeError(f"{p} is a directory, not a cell file") from None
     except OSError as exc:
@@ -185,88 +224,39 @@ def load_cell(path: str | Path) -> CellFile:
         raise PegtubeError(f"{p}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise PegtubeError(f"{p}: not a text file") from None
-    return cell_from_mapping(data, str(p))
+
+
+def make_link(cell: CellFile, *, simulated_time: bool = False) -> Any:
+    """The cell's link, configured and not yet connected (every link connects with ``connect()``)."""
+    module, name = LINKS[cell.kind]
+    link: Any = getattr(importlib.import_module(module), name)
+    return link(cell.robot, simulated_time=simulated_time)
 
 
 @contextlib.contextmanager
-def open_robot(cell: CellFile, *, dry_run: bool = False,
-               dry_run_offset_mm: tuple[float, float] = (-7.53, -7.2), seed: int = 0) -> Iterator[Robot]:
+def open_robot(cell: CellFile, *, simulated_time: bool = False,
+               before_connect: Callable[[Any], None] | None = None) -> Iterator[Robot]:
     """The cell's robot, connected; closed (and RSI stopped cleanly) on exit.
 
-    With ``dry_run`` the link talks its real protocol on 127.0.0.1 to pegtube's controller peer,
-    which drives the simulated cell with the cell's parts; the peg starts above
-    ``dry_run_offset_mm`` from the tube axis, its tube top at z = ``surface_z_mm`` (0 if touch-off).
-    """
-    peer: Any = None
-    sim: Any = None
-    emulator: Any = None
-    sensor: Any = None
-    realtime = cell.ft is not None  # a sensor streams on the wall clock: the cell must keep it too
-    if dry_run:
-        from pegtube.sim import SimCell
+    With ``[ft]`` the sensor is opened first: once the link runs, the robot's watchdog (UR) or
+    RSI's answer deadline (KUKA) is counting, and connecting to a sensor box takes a while.
 
-        z0 = 0.0
-        sim = SimCell(cell.peg, cell.tube, (dry_run_offset_mm[0], dry_run_offset_mm[1], z0 + 3.0), seed=seed)
-        if cell.insertion.surface_z_mm not in (None, 0.0):
-            raise PegtubeError("--dry-run simulates a tube whose top is at z = 0: give surface_z_mm = 0 "
-                               "or touch_off = true")
-    robot: Any
+    Args:
+        simulated_time: the link talks to a lock-step peer whose clock waits (a dry run).
+        before_connect: called with the link constructed and not yet connected (a dry run starts
+            the RSI controller's peer there: it needs the address the link listens on).
+    """
+    sensor: Any = None
     try:
         if cell.ft is not None:
-            # the sensor first: once the link runs, the robot's watchdog (UR) or RSI's answer
-            # deadline (KUKA) is counting, and connecting to a sensor box takes a while
-            from pegtube.sensors import RdtSensorEmulator, open_sensor, sim_source
+            from pegtube.sensors import open_sensor
 
-            ft = cell.ft
-            if dry_run:
-                scale = ft.scaling() or (1e6, 1e6)
-                emulator = RdtSensorEmulator(sim_source(sim), rate_hz=ft.rate_hz, kind=ft.kind,
-                                             counts_per_force=scale[0], counts_per_torque=scale[1],
-                                             seed=seed).start()
-                ft = replace(ft, host="127.0.0.1", port=emulator.address[1],
-                             http_port=emulator.http_port or ft.http_port)
-            sensor = open_sensor(ft)
-        if cell.kind == "kuka-rsi":
-            from pegtube.robots.kuka_rsi import RsiRobot
-            from pegtube.robots.rsi_peer import RsiControllerEmulator
-
-            cfg = cell.robot
-            assert isinstance(cfg, RsiConfig)
-            if dry_run:
-                cfg = replace(cfg, bind_host="127.0.0.1", bind_port=0, controller_host=None,
-                              period_s=sim.period_s)
-            robot = RsiRobot(cfg, simulated_time=dry_run and not realtime)
-            if dry_run:
-                peer = RsiControllerEmulator(sim, robot.address, cfg.vertical_abc_deg, mode=cfg.mode,
-                                             sentype=cfg.sentype, send_ft=cfg.force_tag is not None,
-                                             realtime=realtime).start()
-            try:
-                robot.connect()
-            except BaseException:
-                robot.close()
-                raise
-        elif cell.kind == "ros2":
-            from pegtube.robots.ros2 import Ros2Robot
-            from pegtube.robots.ros2_peer import Ros2CellNode
-
-            rcfg = cell.robot
-            assert isinstance(rcfg, Ros2Config)
-            if dry_run:
-                rcfg = replace(rcfg, rate_hz=1.0 / sim.period_s)
-                peer = Ros2CellNode(sim, rcfg).start()
-            robot = Ros2Robot(rcfg, simulated_time=dry_run and not realtime)
-        else:
-            from pegtube.robots.rtde_peer import RtdeControllerEmulator
-            from pegtube.robots.ur_rtde import RtdeRobot
-
-            ucfg = cell.robot
-            assert isinstance(ucfg, RtdeConfig)
-            if dry_run:
-                peer = RtdeControllerEmulator(sim, ucfg.vertical_rotvec, lockstep=not realtime).start()
-                ucfg = replace(ucfg, host="127.0.0.1", port=peer.address[1], frequency_hz=1.0 / sim.period_s)
-            robot = RtdeRobot(ucfg, simulated_time=dry_run and not realtime)
+            sensor = open_sensor(cell.ft)
+        robot = make_link(cell, simulated_time=simulated_time)
         try:
-            robot.dry_run_cell = sim  # the simulator's truth, for a dry run's report
+            if before_connect is not None:
+                before_connect(robot)
+            robot.connect()
             if sensor is None:
                 yield robot
             else:
@@ -278,7 +268,3 @@ def open_robot(cell: CellFile, *, dry_run: bool = False,
     finally:
         if sensor is not None:
             sensor.close()
-        if peer is not None:
-            peer.stop()
-        if emulator is not None:
-            emulator.stop()

@@ -5,7 +5,8 @@ pose; it approaches a target in steps no larger than its limits (a Euclidean nor
 speed over the measured period, the tool axis turning by a bounded angle); and it stops when the
 measured pose does not follow its own model of the set-point (a runaway, a correction-mode
 mismatch, a robot that ignores the set-points). Used by the KUKA RSI, UR RTDE and ROS 2 adapters,
-which also share how their configurations are read from a cell file (:func:`config_from_mapping`).
+whose configurations hold their limits as one :class:`GuardLimits` (``[robot.limits]`` in a cell
+file, ``limits.*`` among the ROS 2 node's parameters).
 """
 
 from __future__ import annotations
@@ -13,25 +14,36 @@ from __future__ import annotations
 import math
 import select
 import time
-from dataclasses import dataclass, fields
-from typing import Any, TypeVar
+from dataclasses import dataclass
+from typing import Any
 
 from pegtube.control.robot import RobotError, ToolPose, pose_is_finite
 from pegtube.control.safety import TrackingMonitor, limit_step
-from pegtube.errors import PegtubeError
+from pegtube.errors import PegtubeError, check_number
 
 
 @dataclass(frozen=True)
 class GuardLimits:
-    """Lengths mm, angles deg, speeds per second.
+    """What a robot link may send, and how closely the robot must follow. Lengths mm, angles deg,
+    times s. The same for every link; the tracking times are counted in the link's own cycles
+    (see docs/robots.md, "The link's limits", for why they are times).
 
     Attributes:
         max_step_mm, max_step_deg: largest change of the set-point per cycle.
         max_speed_mm_s: largest set-point speed (with the link's period).
         max_tilt_deg: largest tool tilt ever commanded.
         workspace_mm: half-size of the box around the start pose.
-        track_tol_mm, track_tol_deg, track_lag_cycles, track_cycles: see
-            :class:`pegtube.control.safety.TrackingMonitor`.
+        track_tol_mm, track_tol_deg: the measured pose must stay this close to one of the
+            set-points sent in the last ``track_lag_s`` ...
+        track_lag_s: ... (how far the robot may lag behind its set-point) ...
+        track_grace_s: ... or once it has been further for this long, the link stops (a
+            runaway, a correction-mode mismatch, corrections not applied). Both are rounded up
+            to whole cycles (:meth:`tracking_cycles`): at 12 ms 5 and 3 cycles, at 8 ms 8 and 4,
+            at 2 ms 30 and 16. A measured step of more than twice the largest step sent stops
+            the link at once.
+
+    Raises:
+        PegtubeError: naming the value and the allowed range.
     """
 
     max_step_mm: float = 0.5
@@ -41,14 +53,50 @@ class GuardLimits:
     workspace_mm: float = 60.0
     track_tol_mm: float = 1.0
     track_tol_deg: float = 1.0
-    track_lag_cycles: int = 5
-    track_cycles: int = 3
+    track_lag_s: float = 0.06
+    track_grace_s: float = 0.032
+
+    def __post_init__(self) -> None:
+        for name in ("max_step_mm", "max_step_deg", "max_speed_mm_s", "workspace_mm", "track_tol_mm",
+                     "track_tol_deg"):
+            check_number(name, getattr(self, name), lo=0.0, lo_open=True, hi=1e4)
+        check_number("max_tilt_deg", self.max_tilt_deg, lo=0.0, hi=45.0, lo_open=True)
+        check_number("track_lag_s", self.track_lag_s, lo=0.0, hi=1.0)
+        check_number("track_grace_s", self.track_grace_s, lo=0.0, lo_open=True, hi=1.0)
+
+    def tracking_cycles(self, period_s: float) -> tuple[int, int]:
+        """(lag, count) in cycles of ``period_s`` for :class:`pegtube.control.safety.TrackingMonitor`:
+        ``track_lag_s`` and ``track_grace_s`` rounded up to whole cycles (the count at least 1).
+
+        >>> GuardLimits().tracking_cycles(0.012), GuardLimits().tracking_cycles(0.008)
+        ((5, 3), (8, 4))
+        """
+        def cycles(t: float) -> int:
+            return math.ceil(t / period_s - 1e-9)  # a whole number of cycles stays that, rounding aside
+
+        return cycles(self.track_lag_s), max(1, cycles(self.track_grace_s))
 
 
-#: how long before a controller's next message is due a link stops sleeping and polls [s]. An
-#: idle vCPU (or a laptop core in a power-saving state) woke up to 7 ms late for a blocking
-#: receive here (p99 1.6 ms); polling the last moments cut that to 0.17 ms. It costs that much of
-#: a core per cycle (1.5 ms of 12 ms).
+#: the keys a link's table held before its limits became ``[robot.limits]``: where they are now
+LIMITS_MOVED: dict[str, tuple[str, str, str]] = {
+    **{name: ("limits", name, "") for name in ("max_step_mm", "max_step_deg", "max_speed_mm_s",
+                                                "max_tilt_deg", "workspace_mm", "track_tol_mm",
+                                                "track_tol_deg")},
+    "track_lag_cycles": ("limits", "track_lag_s", ", in seconds (cycles x the link's period)"),
+    "track_cycles": ("limits", "track_grace_s", ", in seconds (cycles x the link's period)"),
+}
+
+
+def check_limits(limits: object) -> None:
+    """A link configuration's ``limits`` must be a :class:`GuardLimits`."""
+    if not isinstance(limits, GuardLimits):
+        raise PegtubeError(f"limits={limits!r}: a GuardLimits ([robot.limits] in a cell file)")
+
+
+#: how long before a controller's next message is due a link stops sleeping and polls [s]: an
+#: idle core wakes a blocking receive up late, polling the last moments does not (measured in
+#: docs/realtime.md, "The links wait the way real-time loops do"). It costs that much of a core
+#: per cycle.
 POLL_BEFORE_S = 0.0015
 
 
@@ -75,39 +123,6 @@ def wait_readable(sock: Any, deadline: float, due: float | None, poll_s: float =
             return False
 
 
-def limits_of(config: Any) -> GuardLimits:
-    """The :class:`GuardLimits` of a link's configuration (its fields of the same names)."""
-    return GuardLimits(*(getattr(config, f.name) for f in fields(GuardLimits)))
-
-
-C = TypeVar("C")
-
-
-def config_from_mapping(cls: type[C], data: dict[str, Any], where: str, *, tuples: tuple[str, ...] = (),
-                        none_if_empty: tuple[str, ...] = ()) -> C:
-    """A link configuration from a cell file's table: unknown keys, lists and "" handled, errors prefixed.
-
-    Args:
-        tuples: fields given as TOML arrays (lists) that the dataclass holds as tuples.
-        none_if_empty: fields where ``""`` means None (TOML has no null).
-    """
-    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
-    bad = sorted(set(data) - known)
-    if bad:
-        raise PegtubeError(f"{where}: unknown keys {bad}; allowed: {', '.join(sorted(known))}")
-    kw = dict(data)
-    for k in tuples:
-        if isinstance(kw.get(k), list):
-            kw[k] = tuple(kw[k])
-    for k in none_if_empty:
-        if kw.get(k) == "":
-            kw[k] = None
-    try:
-        return cls(**kw)
-    except PegtubeError as exc:
-        raise PegtubeError(f"{where}: {exc}") from None
-
-
 class LinkGuard:
     """Target checks, step limiting and tracking of one link session.
 
@@ -123,8 +138,8 @@ class LinkGuard:
                  error: type[RobotError], hint: str = "") -> None:
         self.start, self.lim, self.error, self.hint = start, limits, error, hint
         self.step_mm = min(limits.max_step_mm, limits.max_speed_mm_s * period_s)
-        self.tracking = TrackingMonitor(limits.track_tol_mm, limits.track_tol_deg,
-                                        limits.track_lag_cycles, limits.track_cycles)
+        lag, count = limits.tracking_cycles(period_s)
+        self.tracking = TrackingMonitor(limits.track_tol_mm, limits.track_tol_deg, lag, count)
         self.tracking.reset(start)
 
     def check_target(self, pose: ToolPose) -> None:

@@ -17,14 +17,14 @@ Correction modes (``RsiConfig.mode``), chosen in KRL by ``RSI_ON(#ABSOLUTE)`` or
 ``RSI_ON(#RELATIVE)``; the two must match. In absolute mode RKorr is the correction from the pose
 at RSI_ON, in relative mode it is added to the set-point every cycle. Sending absolute corrections
 to a controller in relative mode sums them up every cycle: the adapter watches the measured pose
-against its own model of the set-point and stops within a few cycles (the worst runaway seen
-otherwise was +177 mm in 0.48 s). The orientation part is applied by adding A, B, C to the pose's
-A, B, C (``orientation_rule = "euler-add"``), the rule RSIPI's controller emulator implements;
-see docs/robots.md for the source and the first-run check.
+against its own model of the set-point and stops within a few cycles (docs/robots.md, "Correction
+mode", says how far it ran without that check). The orientation part is applied by adding A, B, C
+to the pose's A, B, C (``orientation_rule = "euler-add"``), the rule RSIPI's controller emulator
+implements; see docs/robots.md for the source and the first-run check.
 
-What the adapter never does: send a step larger than ``max_step_mm`` / ``max_step_deg`` or faster
-than ``max_speed_mm_s`` (measured period), a tilt beyond ``max_tilt_deg``, or a target outside the
-box of ``workspace_mm`` around the start pose; answer anyone but the controller it pinned; turn a
+What the adapter never does: send a step larger than its ``limits`` allow
+(:class:`pegtube.robots.guard.GuardLimits`: per cycle, in speed over the period, in tilt, and the
+box around the start pose); answer anyone but the controller it pinned; turn a
 missing or non-finite value into a number; process an old packet when a newer one is queued.
 Malformed, oversized, foreign and stale datagrams are dropped and counted; ``max_bad_packets`` in
 a row is an error, as is a ``<Delay>`` that grows past ``delay_stop`` (before the controller's own
@@ -53,9 +53,10 @@ from typing import Any
 import defusedxml.ElementTree as SafeET
 import numpy as np
 
+from pegtube.config_schema import EMPTY_IS_NONE, from_mapping
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of, wait_readable
+from pegtube.robots.guard import LIMITS_MOVED, GuardLimits, LinkGuard, check_limits, wait_readable
 
 AXES = ("X", "Y", "Z", "A", "B", "C")
 FT_KEYS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -167,8 +168,8 @@ def parse_rob(data: bytes | str, force_tag: str | None = "FTS", force_filtered_t
                      opt(correction_tag, AXES), delay)
 
 
-def format_sen(korr: np.ndarray | tuple[float, ...], ipoc: int, sentype: str = "ImFree",
-               stop_tag: str | None = None, stop: bool = False) -> bytes:
+def format_sen(korr: np.ndarray | tuple[float, ...], ipoc: int, sentype: str, stop_tag: str | None = None,
+               stop: bool = False) -> bytes:
     """The answer datagram: RKorr (X..C), the stop flag if configured, the echoed IPOC."""
     x, y, z, a, b, c = (float(v) for v in korr)
     stop_el = f"<{stop_tag}>{int(stop)}</{stop_tag}>" if stop_tag else ""
@@ -210,16 +211,17 @@ class RsiConfig:
             at :meth:`RsiRobot.connect`; packets from anyone else are dropped, never answered.
         mode: ``"absolute"`` or ``"relative"``: must match ``RSI_ON(#ABSOLUTE)`` / ``(#RELATIVE)``.
         sentype: the ``<Sen Type>``: must equal the controller's SENTYPE, or every answer is
-            rejected and RSI breaks off.
+            rejected and RSI breaks off. The default is what ``pegtube robot-files`` writes.
         period_s: the RSI cycle (0.012 for IPO mode, 0.004 for IPO_FAST), checked at connect.
         period_tolerance: relative deviation of the measured period allowed at connect.
-        vertical_abc_deg: TCP orientation (A, B, C) with the peg hanging vertical.
+        vertical_abc_deg: TCP orientation (A, B, C) with the peg hanging vertical (default: a tool
+            pointing down, its z axis along the base's -z).
         timeout_s: longest wait for the next packet.
         connect_timeout_s: longest wait for the first packets at connect.
         connect_packets: packets observed (and answered with a hold) before the first move.
-        max_step_mm, max_step_deg, max_speed_mm_s: per-cycle limits of the correction.
-        max_tilt_deg: largest tool tilt from vertical ever commanded.
-        workspace_mm: half-size of the box around the start pose that targets must stay in.
+        limits: what the correction may do per cycle, the tilt, the box around the start pose,
+            and how closely the measured pose must follow (:class:`GuardLimits`): a mode
+            mismatch or corrections not applied stop the link within a few cycles.
         force_tag, force_filtered_tag: the F/T elements (None: the F/T comes from elsewhere,
             an external sensor). With ``force_tag`` set, a packet without it is an error.
         correction_tag: the element with the correction in use (POSCORRMON). In absolute mode
@@ -230,41 +232,29 @@ class RsiConfig:
         max_packet_bytes: larger datagrams are dropped unparsed.
         delay_warn, delay_stop: growth of the controller's ``<Delay>`` since connect at which the
             adapter warns, and at which it stops (keep it below the ETHERNET Timeout).
-        track_tol_mm, track_tol_deg, track_lag_cycles, track_cycles: the measured pose must stay
-            within these of the modelled set-point, allowing this lag, or after so many cycles
-            the link stops (a mode mismatch, corrections not applied). A measured step of more
-            than twice the largest step sent stops it at once (a runaway).
         orientation_rule: how the controller applies A, B, C of RKorr (see the module doc).
     """
 
     bind_host: str = "127.0.0.1"
     bind_port: int = 49152
-    controller_host: str | None = None
+    controller_host: str | None = field(default=None, metadata=EMPTY_IS_NONE)
     mode: str = "absolute"
-    sentype: str = "ImFree"
+    sentype: str = "PEGTUBE"
     period_s: float = 0.012
     period_tolerance: float = 0.25
-    vertical_abc_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    vertical_abc_deg: tuple[float, float, float] = (0.0, 180.0, 0.0)
     timeout_s: float = 0.5
     connect_timeout_s: float = 10.0
     connect_packets: int = 25
-    max_step_mm: float = 0.5
-    max_step_deg: float = 0.5
-    max_speed_mm_s: float = 50.0
-    max_tilt_deg: float = 20.0
-    workspace_mm: float = 60.0
-    force_tag: str | None = "FTS"
-    force_filtered_tag: str | None = "FTSF"
-    correction_tag: str | None = "PosCorrMon"
-    stop_tag: str | None = "Stop"
+    limits: GuardLimits = field(default_factory=GuardLimits)
+    force_tag: str | None = field(default="FTS", metadata=EMPTY_IS_NONE)
+    force_filtered_tag: str | None = field(default="FTSF", metadata=EMPTY_IS_NONE)
+    correction_tag: str | None = field(default="PosCorrMon", metadata=EMPTY_IS_NONE)
+    stop_tag: str | None = field(default="Stop", metadata=EMPTY_IS_NONE)
     max_bad_packets: int = 10
     max_packet_bytes: int = 16384
     delay_warn: int = 3
     delay_stop: int = 30
-    track_tol_mm: float = 1.0
-    track_tol_deg: float = 1.0
-    track_lag_cycles: int = 5
-    track_cycles: int = 3
     orientation_rule: str = "euler-add"
 
     def __post_init__(self) -> None:
@@ -277,13 +267,11 @@ class RsiConfig:
             raise PegtubeError(f"sentype={self.sentype!r}: the controller's SENTYPE (letters, digits, _)")
         check_number("period_s", self.period_s, lo=0.001, hi=0.1)
         check_number("period_tolerance", self.period_tolerance, lo=0.0, hi=1.0, lo_open=True)
-        for name in ("timeout_s", "connect_timeout_s", "max_step_mm", "max_step_deg", "max_speed_mm_s",
-                     "workspace_mm", "track_tol_mm", "track_tol_deg"):
+        for name in ("timeout_s", "connect_timeout_s"):
             check_number(name, getattr(self, name), lo=0.0, lo_open=True, hi=1e4)
-        check_number("max_tilt_deg", self.max_tilt_deg, lo=0.0, hi=45.0, lo_open=True)
-        for name in ("connect_packets", "max_bad_packets", "max_packet_bytes", "delay_warn", "delay_stop",
-                     "track_lag_cycles", "track_cycles"):
+        for name in ("connect_packets", "max_bad_packets", "max_packet_bytes", "delay_warn", "delay_stop"):
             check_number(name, getattr(self, name), lo=1, hi=10**7, integer=True)
+        check_limits(self.limits)
         if len(self.vertical_abc_deg) != 3:
             raise PegtubeError(f"vertical_abc_deg={self.vertical_abc_deg!r}: three angles A B C [deg]")
         for v in self.vertical_abc_deg:
@@ -293,14 +281,10 @@ class RsiConfig:
             if v is not None and not (isinstance(v, str) and v.isidentifier()):
                 raise PegtubeError(f"{name}={v!r}: an XML element name or none")
 
-    @property
-    def limits(self) -> GuardLimits:
-        return limits_of(self)
-
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "robot") -> RsiConfig:
-        return config_from_mapping(cls, data, where, tuples=("vertical_abc_deg",), none_if_empty=(
-            "force_tag", "force_filtered_tag", "correction_tag", "stop_tag", "controller_host"))
+        """From a cell file's ``[robot]`` table (see :func:`pegtube.config_schema.from_mapping`)."""
+        return from_mapping(cls, data, where, moved=LIMITS_MOVED)
 
 
 @dataclass
@@ -325,11 +309,14 @@ class LinkStats:
 class RsiRobot:
     """A KUKA arm through RSI. Implements :class:`pegtube.control.Robot`.
 
-    Construction first loads everything an episode runs for the first time (a few seconds,
-    :func:`pegtube.control.warmup.prepare_process`; a KRC counts every answer that misses its cycle
-    from the first packet on), then binds the socket; start RSI in the KRL program after that.
-    :meth:`connect` waits for the controller's packets, pins the sender, checks the period and the
-    F/T channel, and holds. Use it as a context manager to stop RSI cleanly and close the socket.
+    The life cycle of every link (:class:`pegtube.robots.RtdeRobot`, :class:`pegtube.robots.Ros2Robot`
+    too): construction configures, :meth:`connect` does the handshake and returns the robot,
+    :meth:`close` (or leaving the ``with`` block) ends it. RSI's construction also loads
+    everything an episode runs for the first time (a few seconds,
+    :func:`pegtube.control.warmup.prepare_process`) and then binds the socket, because a KRC counts
+    every answer that misses its cycle from its first packet on and starts sending as soon as the
+    KRL program switches RSI on: start the program after construction. :meth:`connect` waits for
+    the controller's packets, pins the sender, checks the period and the F/T channel, and holds.
     """
 
     def __init__(self, config: RsiConfig | None = None, *, simulated_time: bool = False) -> None:
@@ -361,9 +348,22 @@ class RsiRobot:
     def connect(self) -> RsiRobot:
         """Pin the controller, answer ``connect_packets`` with a hold, check the period and F/T.
 
+        Returns:
+            the robot, connected.
+
         Raises:
-            RsiError: no packets in time, the wrong period, a missing F/T channel.
+            RsiError: no packets in time, the wrong period, a missing F/T channel (the link is
+                then closed), or a link already connected or closed.
         """
+        if self._connected or self._closed:
+            raise RsiError("the RSI link is " + ("closed" if self._closed else "already connected"))
+        try:
+            return self._connect()
+        except BaseException:
+            self.close()
+            raise
+
+    def _connect(self) -> RsiRobot:
         cfg = self.cfg
         deadline = time.monotonic() + cfg.connect_timeout_s
         first = self._await(deadline, f"no RSI packet within {cfg.connect_timeout_s:g} s: is RSI running "

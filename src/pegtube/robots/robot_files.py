@@ -1,6 +1,7 @@
 """The robot side of each link, generated to match the adapter's settings.
 
-``pegtube robot-files --robot kuka-rsi --out DIR`` writes them:
+``pegtube robot-files --config cell.toml --out DIR`` (or ``--robot kuka-rsi --pc-ip ...``) writes
+them, from the link's own configuration and its defaults, so the two sides agree:
 
 * KUKA RSI: ``pegtube_rsi_ethernet.xml`` (the ETHERNET object's configuration: this PC's address
   and port, the SENTYPE, the elements sent each cycle: RIst, Delay, the F/T channels FTS and the
@@ -14,16 +15,19 @@
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 from pegtube._io import atomic_write_text
 from pegtube.errors import PegtubeError
 from pegtube.robots.kuka_rsi import RsiConfig
-from pegtube.robots.ur_rtde import urscript
+from pegtube.robots.ur_rtde import RtdeConfig, urscript
 
 
-def rsi_ethernet_config(cfg: RsiConfig, pc_ip: str) -> str:
-    """The ETHERNET object's XML for an adapter configured as ``cfg`` listening at ``pc_ip``."""
+def rsi_ethernet_config(cfg: RsiConfig, pc_ip: str | None = None) -> str:
+    """The ETHERNET object's XML for an adapter configured as ``cfg`` listening at ``pc_ip``
+    (default: its ``bind_host``)."""
+    pc_ip = pc_ip or cfg.bind_host
     hold = "1" if cfg.mode == "absolute" else "0"  # relative mode must not re-apply a late delta
     send = ['<ELEMENT TAG="DEF_RIst" TYPE="DOUBLE" INDX="INTERNAL" />',
             '<ELEMENT TAG="DEF_Delay" TYPE="LONG" INDX="INTERNAL" />']
@@ -130,19 +134,29 @@ END
 
 
 def write_robot_files(kind: str, out: str | Path, *, rsi: RsiConfig | None = None,
-                      pc_ip: str = "192.168.1.10", start_timeout_s: float = 30.0,
-                      watchdog_s: float = 0.1, servo_time_s: float = 0.008) -> list[Path]:
+                      pc_ip: str | None = None, rtde: RtdeConfig | None = None,
+                      start_timeout_s: float | None = None, watchdog_s: float | None = None) -> list[Path]:
     """Write the robot-side files of ``kind`` into ``out``; returns their paths.
 
-    UR: ``servo_time_s`` is servoj's time, best the adapter's period (1 / frequency_hz) rounded to
-    a whole number of 2 ms cycles.
+    Args:
+        rsi: KUKA: the adapter's configuration (default: :class:`RsiConfig`'s defaults);
+            ``pc_ip`` the address it listens on (default: its ``bind_host``).
+        rtde: UR: the adapter's configuration: servoj's time is its period (1 / frequency_hz)
+            rounded to whole 2 ms cycles (:func:`servo_time_for`).
+        start_timeout_s, watchdog_s: UR: :func:`urscript`'s (None: its defaults).
     """
     if kind == "kuka-rsi":
-        cfg = rsi or RsiConfig(sentype="PEGTUBE")
+        cfg = rsi or RsiConfig()
         files = {"pegtube_rsi_ethernet.xml": rsi_ethernet_config(cfg, pc_ip),
                  "pegtube_rsi.src": krl_program(cfg)}
     else:
-        files = {"pegtube_servo.script": urscript(start_timeout_s, watchdog_s, servo_time_s)}
+        servo = servo_time_for((rtde or RtdeConfig()).frequency_hz)
+        script = partial(urscript, servo_time_s=servo)
+        if start_timeout_s is not None:
+            script = partial(script, start_timeout_s=start_timeout_s)
+        if watchdog_s is not None:
+            script = partial(script, watchdog_s=watchdog_s)
+        files = {"pegtube_servo.script": script()}
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     return [atomic_write_text(d / name, text) for name, text in files.items()]

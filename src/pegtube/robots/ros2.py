@@ -19,10 +19,10 @@ pointing down, 180 deg about x).
 Only the driver may publish. The link pins the publisher of the first pose and of the first
 wrench (their GIDs, as RSI pins its controller's address): a message from any other publisher is a
 link error, however early it comes. Counting publishers cannot do that alone, because DDS
-discovery is not settled when the first messages arrive (a second publisher present before
-connect went unseen in 4 of 6 runs): so the link also waits ``discovery_settle_s`` after its
-first pose and wrench, counts the publishers then, and again before its first command that moves
-the robot, and every ``GRAPH_CHECK_CYCLES`` cycles; more than one, or no subscriber on the target
+discovery is not settled when the first messages arrive (docs/robots.md, "Only the driver
+publishes", says how often that let one through): so the link also waits ``discovery_settle_s``
+after its first pose and wrench, counts the publishers then, and again before its first command
+that moves the robot, and every ``GRAPH_CHECK_CYCLES`` cycles; more than one, or no subscriber on the target
 topic, is a link error. A pose or wrench stamped older than the newest one is dropped and counted
 (``dropped_old``), never used.
 
@@ -43,15 +43,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pegtube.config_schema import from_mapping
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_bool, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of
+from pegtube.robots.guard import LIMITS_MOVED, GuardLimits, LinkGuard, check_limits
 from pegtube.units import m_from_mm, mm_from_m
 
 #: how often (cycles) a running link re-counts the publishers and subscribers of its topics
@@ -100,9 +101,10 @@ class Ros2Config:
         timeout_s: longest wait for a new pose in a cycle.
         connect_timeout_s: the first pose and wrench must arrive within this.
         discovery_settle_s: after them, how long discovery may take to show every publisher
-            before the publishers are counted (DDS matched two processes in 0.05-0.25 s, once 3 s).
+            before the publishers are counted (docs/robots.md gives the times measured).
         node_name: the adapter's node name.
-        max_step_mm ... track_cycles: the link's limits (:class:`pegtube.robots.guard.GuardLimits`).
+        limits: the link's limits (:class:`pegtube.robots.guard.GuardLimits`; ``limits.*`` among
+            the action node's parameters).
     """
 
     pose_topic: str = "/pegtube/tcp_pose"
@@ -119,15 +121,7 @@ class Ros2Config:
     connect_timeout_s: float = 10.0
     discovery_settle_s: float = 1.0
     node_name: str = "pegtube_link"
-    max_step_mm: float = 0.5
-    max_step_deg: float = 0.5
-    max_speed_mm_s: float = 50.0
-    max_tilt_deg: float = 20.0
-    workspace_mm: float = 60.0
-    track_tol_mm: float = 1.0
-    track_tol_deg: float = 1.0
-    track_lag_cycles: int = 8
-    track_cycles: int = 4
+    limits: GuardLimits = field(default_factory=GuardLimits)
 
     def __post_init__(self) -> None:
         for name in ("pose_topic", "wrench_topic", "target_topic", "base_frame", "tool_frame", "node_name"):
@@ -149,28 +143,15 @@ class Ros2Config:
         check_bool("reliable", self.reliable)
         check_number("qos_depth", self.qos_depth, lo=1, hi=1000, integer=True)
         check_number("discovery_settle_s", self.discovery_settle_s, lo=0.0, hi=60.0)
-        for name in (
-            "timeout_s",
-            "connect_timeout_s",
-            "max_step_mm",
-            "max_step_deg",
-            "max_speed_mm_s",
-            "workspace_mm",
-            "track_tol_mm",
-            "track_tol_deg",
-        ):
+        for name in ("timeout_s", "connect_timeout_s"):
             check_number(name, getattr(self, name), lo=0.0, lo_open=True, hi=1e4)
-        check_number("max_tilt_deg", self.max_tilt_deg, lo=0.0, hi=45.0, lo_open=True)
-        for name in ("track_lag_cycles", "track_cycles"):
-            check_number(name, getattr(self, name), lo=1, hi=10**6, integer=True)
-
-    @property
-    def limits(self) -> GuardLimits:
-        return limits_of(self)
+        check_limits(self.limits)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "robot") -> Ros2Config:
-        return config_from_mapping(cls, data, where, tuples=("vertical_quat_xyzw",))
+        """From a cell file's ``[robot]`` table or the node's parameters
+        (:func:`pegtube.config_schema.from_mapping`)."""
+        return from_mapping(cls, data, where, moved=LIMITS_MOVED)
 
 
 def qos(cfg: Ros2Config) -> Any:
@@ -219,76 +200,109 @@ def tcp_rotation(pose: Any) -> np.ndarray:
 class Ros2Robot:
     """A robot through ROS 2 topics. Implements :class:`pegtube.control.Robot`.
 
-    Construction starts its own rclpy context and node, waits for the first pose and wrench, and
-    checks their frames. ``on_cycle`` (if set) is called after every cycle (the action node's
-    feedback and cancel).
+    Construction only configures; :meth:`connect` loads everything an episode runs for the first
+    time (:func:`pegtube.control.warmup.prepare_process`, before any DDS thread exists), starts its
+    own rclpy context and node, waits for the first pose and wrench, and checks their frames and
+    publishers. :meth:`close` (or leaving the ``with`` block) ends it. ``on_cycle`` (if set) is
+    called after every cycle (the action node's feedback and cancel).
     """
 
     def __init__(self, config: Ros2Config | None = None, *, args: list[str] | None = None,
                  simulated_time: bool = False) -> None:
-        rclpy = require_rclpy()
+        self.cfg = cfg = config or Ros2Config()
         #: True against a lock-step peer that steps once per target (a dry run)
         self.simulated_time = simulated_time
-        if not simulated_time:
+        self._args = args
+        self._R_vert = np.asarray(Rotation.from_quat(list(cfg.vertical_quat_xyzw)).as_matrix())
+        self.on_cycle: Callable[[], None] | None = None
+        self._ctx: Any = None
+        self._connected = False
+        self._closed = False
+        self._bad: str | None = None
+        self._bad_retract = True
+        self._gid: dict[str, bytes] = {}  # the pinned publisher of each topic
+        self.foreign = 0  # messages from another publisher than the pinned one
+        self._moved = False
+        self.poses_received = 0
+        self.dropped_old = 0  # messages stamped older than the newest: dropped
+        self._cycles = 0
+        self._pose_msg: Any = None  # set by the subscriptions
+        self._wrench_msg: Any = None
+
+    # --- lifecycle -------------------------------------------------------------------------------
+    def connect(self) -> Ros2Robot:
+        """Start the node, wait for the first pose and wrench, check frames and publishers.
+
+        Returns:
+            the robot, connected.
+
+        Raises:
+            Ros2Error: no pose or wrench in time, a wrong frame, a second publisher, no subscriber
+                on the target topic (the link is then closed), or a link already connected or
+                closed.
+            PegtubeError: rclpy is not installed.
+        """
+        if self._connected or self._closed:
+            raise Ros2Error("the ROS 2 link is " + ("closed" if self._closed else "already connected"))
+        try:
+            self._connect()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _connect(self) -> None:
+        rclpy = require_rclpy()
+        if not self.simulated_time:
             from pegtube.control.warmup import prepare_process
 
             prepare_process()
         from geometry_msgs.msg import PoseStamped, WrenchStamped
         from rclpy.executors import SingleThreadedExecutor
 
-        self.cfg = cfg = config or Ros2Config()
-        self._R_vert = np.asarray(Rotation.from_quat(list(cfg.vertical_quat_xyzw)).as_matrix())
-        self.on_cycle: Callable[[], None] | None = None
+        cfg = self.cfg
         self._ctx = rclpy.Context()
-        rclpy.init(context=self._ctx, args=args)
-        self._closed = False
-        try:
-            self._node = rclpy.create_node(cfg.node_name, context=self._ctx)
-            self._exec = SingleThreadedExecutor(context=self._ctx)
-            self._exec.add_node(self._node)
-            self._pose_msg: Any = None  # set by the subscriptions
-            self._wrench_msg: Any = None
-            self._bad: str | None = None
-            self._bad_retract = True
-            self._gid: dict[str, bytes] = {}  # the pinned publisher of each topic
-            self.foreign = 0  # messages from another publisher than the pinned one
-            self._moved = False
-            self.poses_received = 0
-            self.dropped_old = 0  # messages stamped older than the newest: dropped
-            self._cycles = 0
-            self._node.create_subscription(PoseStamped, cfg.pose_topic, self._on_pose, qos(cfg))
-            self._node.create_subscription(WrenchStamped, cfg.wrench_topic, self._on_wrench, qos(cfg))
-            self._pub = self._node.create_publisher(PoseStamped, cfg.target_topic, qos(cfg))
-            self._PoseStamped = PoseStamped
-            deadline = time.monotonic() + cfg.connect_timeout_s
-            self._spin_until(
-                lambda: self._pose_msg is not None and self._wrench_msg is not None,
-                deadline,
-                f"no pose on {cfg.pose_topic} and wrench on {cfg.wrench_topic} within "
-                f"{cfg.connect_timeout_s:g} s: is the driver running, with the same ROS_DOMAIN_ID "
-                f"({_domain()}) and a discovery range that reaches it "
-                f"(ROS_AUTOMATIC_DISCOVERY_RANGE={_env('ROS_AUTOMATIC_DISCOVERY_RANGE')})?",
-            )
-            settle = time.monotonic() + cfg.discovery_settle_s  # every publisher discovered, or seen
-            self._spin_until(lambda: time.monotonic() >= settle, settle + 1.0, "")
-            self._check_graph()
-            first: Any = self._pose_msg
-            self._t0 = stamp_s(first.header)
-            self._last_stamp = self._t0
-            self._last_wall = time.monotonic()
-            self._set = self.read_pose()
-            self._target = self._set
-            self._guard = LinkGuard(
-                self._set,
-                cfg.limits,
-                self.period_s,
-                Ros2Error,
-                f"check that the Cartesian controller follows {cfg.target_topic} "
-                "and that the pose is the peg's cap centre",
-            )
-        except BaseException:
-            self.close()
-            raise
+        rclpy.init(context=self._ctx, args=self._args)
+        self._node = rclpy.create_node(cfg.node_name, context=self._ctx)
+        self._exec = SingleThreadedExecutor(context=self._ctx)
+        self._exec.add_node(self._node)
+        self._node.create_subscription(PoseStamped, cfg.pose_topic, self._on_pose, qos(cfg))
+        self._node.create_subscription(WrenchStamped, cfg.wrench_topic, self._on_wrench, qos(cfg))
+        self._pub = self._node.create_publisher(PoseStamped, cfg.target_topic, qos(cfg))
+        self._PoseStamped = PoseStamped
+        deadline = time.monotonic() + cfg.connect_timeout_s
+        self._spin_until(
+            lambda: self._pose_msg is not None and self._wrench_msg is not None,
+            deadline,
+            f"no pose on {cfg.pose_topic} and wrench on {cfg.wrench_topic} within "
+            f"{cfg.connect_timeout_s:g} s: is the driver running, with the same ROS_DOMAIN_ID "
+            f"({_domain()}) and a discovery range that reaches it "
+            f"(ROS_AUTOMATIC_DISCOVERY_RANGE={_env('ROS_AUTOMATIC_DISCOVERY_RANGE')})?",
+        )
+        settle = time.monotonic() + cfg.discovery_settle_s  # every publisher discovered, or seen
+        self._spin_until(lambda: time.monotonic() >= settle, settle + 1.0, "")
+        self._check_graph()
+        first: Any = self._pose_msg
+        self._t0 = stamp_s(first.header)
+        self._last_stamp = self._t0
+        self._last_wall = time.monotonic()
+        self._set = tool_pose_from_msg(first.pose, self._R_vert)
+        self._target = self._set
+        self._guard = LinkGuard(
+            self._set,
+            cfg.limits,
+            self.period_s,
+            Ros2Error,
+            f"check that the Cartesian controller follows {cfg.target_topic} "
+            "and that the pose is the peg's cap centre",
+        )
+        self._connected = True
+
+    def _need(self) -> None:
+        if not self._connected:
+            raise Ros2Error("not connected: call connect() first")
+        if self._closed:
+            raise Ros2Error("the ROS 2 link is closed")
 
     # --- subscriptions ---------------------------------------------------------------------------
     def _pinned(self, topic: str, info: Any) -> bool:
@@ -363,8 +377,8 @@ class Ros2Robot:
     def _spin_until(self, done: Callable[[], bool], deadline: float, why: str) -> None:
         """Spin until ``done()``, blocking in the executor. Unlike the RSI and RTDE links it does not
         poll near the due time: a message is handed over by DDS threads of this process, which
-        polling at real-time priority starved (measured on 2 cores: up to 3 periods between
-        commands, against 1.2 blocking, with two CPU-bound processes beside it)."""
+        polling at real-time priority starved (docs/realtime.md, "The links wait the way
+        real-time loops do")."""
         while not done():
             self._raise_bad()
             left = deadline - time.monotonic()
@@ -379,12 +393,15 @@ class Ros2Robot:
         return 1.0 / self.cfg.rate_hz
 
     def time_s(self) -> float:
+        self._need()
         return stamp_s(self._pose_msg.header) - self._t0
 
     def read_pose(self) -> ToolPose:
+        self._need()
         return tool_pose_from_msg(self._pose_msg.pose, self._R_vert)
 
     def read_wrench(self, filtered: bool = True) -> Wrench:
+        self._need()
         w = self._wrench_msg
         f = np.array([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z])
         t = np.array([w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z])
@@ -404,6 +421,7 @@ class Ros2Robot:
 
         Before the first target that moves the robot, the publishers are counted once more.
         """
+        self._need()
         self._guard.check_target(pose)
         if not self._moved and pose != self._set:
             self._raise_bad()
@@ -413,6 +431,7 @@ class Ros2Robot:
 
     def cycle(self) -> None:
         """Publish the next (limited) set-point, then wait for the pose of the next period."""
+        self._need()
         self._set = self._guard.next_setpoint(self._set, self._target)
         before = self.read_pose()
         msg = self._PoseStamped()
@@ -457,6 +476,7 @@ class Ros2Robot:
             self._target = self._set
 
     def close(self) -> None:
+        """Stop the node and end its context."""
         if self._closed:
             return
         self._closed = True
@@ -466,7 +486,7 @@ class Ros2Robot:
             if hasattr(self, "_node"):
                 self._node.destroy_node()
         finally:
-            if self._ctx.ok():
+            if self._ctx is not None and self._ctx.ok():
                 self._ctx.shutdown()
 
     def __enter__(self) -> Ros2Robot:

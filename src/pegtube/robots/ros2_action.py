@@ -4,13 +4,15 @@ The node (``pegtube ros2-serve``) offers the action ``insert`` (its name is the 
 parameter). A goal carries the procedure as a cell-file fragment in TOML (``[parts]``, ``[search]``
 with ``[search.safety]``, exactly as in a cell file: validated the same way); the robot's topics,
 frames and link limits are the node's parameters (every field of
-:class:`pegtube.robots.ros2.Ros2Config`, from ``--ros-args --params-file params.yaml`` or
-``-p name:=value``), and so are the cell's safety limits (``safety.<name>``, every field of
-:class:`pegtube.control.SafetyConfig`). Anyone on the ROS 2 domain can send a goal, so a goal may
-only tighten those limits: a ``[search.safety]`` that loosens any of them (a higher force limit,
-an older sensor sample allowed, a wider workspace, the live-sensor check off) is refused with one
-line naming the setting. docs/robots.md says how to restrict who may call the action at all. One
-goal runs at a time; another is rejected while it runs.
+:class:`pegtube.robots.ros2.Ros2Config`, its limits as ``limits.<name>``, from ``--ros-args
+--params-file params.yaml`` or ``-p name:=value``), and so are the cell's safety limits
+(``safety.<name>``, every field of :class:`pegtube.control.SafetyConfig`). A parameter the node
+does not have is refused in one line (ROS would ignore it), naming where a moved one is now.
+Anyone on the ROS 2 domain can send a goal, so a goal may only tighten those limits: a
+``[search.safety]`` that loosens any of them (a higher force limit, an older sensor sample allowed,
+a wider workspace, the live-sensor check off) is refused with one line naming the setting.
+docs/robots.md says how to restrict who may call the action at all. One goal runs at a time;
+another is rejected while it runs.
 
 Feedback, at about 5 Hz: the phase, the robot time, the force and height now, and the depth
 profile of the rotation so far. The result: ``success`` (only with the proof of insertion), the
@@ -33,9 +35,11 @@ import tomllib
 from dataclasses import asdict, fields
 from typing import Any
 
+from pegtube.config_schema import flatten, to_mapping, unflatten
 from pegtube.control.config import SafetyConfig
 from pegtube.control.robot import RobotError
 from pegtube.errors import PegtubeError
+from pegtube.robots.guard import LIMITS_MOVED
 from pegtube.robots.ros2 import Ros2Config, require_rclpy
 
 FEEDBACK_PERIOD_S = 0.2
@@ -74,8 +78,12 @@ def cell_from_goal(cell_toml: str, robot: Ros2Config, safety: SafetyConfig | Non
     if loose:
         raise PegtubeError(f"goal: [search.safety] loosens the cell's limits: {'; '.join(loose)}")
     search["safety"] = asdict(merged)
-    data["robot"] = {"kind": "ros2", **{f.name: getattr(robot, f.name) for f in fields(robot)}}
+    data["robot"] = {"kind": "ros2", **to_mapping(robot)}
     return cell_from_mapping(data, "goal")
+
+
+#: the node's parameters for its :class:`Ros2Config` (sub-tables as dotted names) and their defaults
+ROBOT_PARAMETERS: dict[str, Any] = flatten(to_mapping(Ros2Config()))
 
 
 class InsertActionNode:
@@ -99,13 +107,13 @@ class InsertActionNode:
         self._ctx = rclpy.Context()
         rclpy.init(context=self._ctx, args=args)
         self.node = rclpy.create_node(node_name, context=self._ctx)
-        defaults = Ros2Config()
-        for f in fields(Ros2Config):
-            v = getattr(defaults, f.name)
-            self.node.declare_parameter(f.name, list(v) if isinstance(v, tuple) else v)
+        for name, default in ROBOT_PARAMETERS.items():
+            self.node.declare_parameter(name, default)
         for f in fields(SafetyConfig):
             self.node.declare_parameter(f"safety.{f.name}", getattr(SafetyConfig(), f.name))
         self.node.declare_parameter("action_name", action_name)
+        self._declared = [*ROBOT_PARAMETERS, *(f"safety.{f.name}" for f in fields(SafetyConfig)),
+                          "action_name"]
         self._busy = threading.Lock()
         self._server = ActionServer(
             self.node,
@@ -119,12 +127,23 @@ class InsertActionNode:
         self._exec.add_node(self.node)
 
     def robot_config(self) -> Ros2Config:
-        """The node's parameters as a validated :class:`Ros2Config`."""
-        kw: dict[str, Any] = {}
-        for f in fields(Ros2Config):
-            v = self.node.get_parameter(f.name).value
-            kw[f.name] = tuple(v) if isinstance(v, list | tuple) else v
-        return Ros2Config.from_mapping(kw, "parameters")
+        """The node's parameters as a validated :class:`Ros2Config`.
+
+        Raises:
+            PegtubeError: a bad value, or a parameter given that the node does not have (ROS
+                would ignore it silently: a limit set under its old name would not apply).
+        """
+        given = getattr(self.node, "_parameter_overrides", {})  # what --ros-args set, declared or not
+        extra = sorted(name for name in given if not self.node.has_parameter(name))
+        for name in extra:
+            if name in LIMITS_MOVED:
+                _, new, note = LIMITS_MOVED[name]
+                raise PegtubeError(f"parameters: {name} has moved: set limits.{new}{note} (see "
+                                   "docs/ros2/params.yaml)")
+        if extra:
+            raise PegtubeError(f"parameters: unknown {extra}; allowed: {', '.join(self._declared)}")
+        kw = {name: self.node.get_parameter(name).value for name in ROBOT_PARAMETERS}
+        return Ros2Config.from_mapping(unflatten(kw), "parameters")
 
     def safety_config(self) -> SafetyConfig:
         """The cell's limits, from the node's ``safety.*`` parameters (validated)."""

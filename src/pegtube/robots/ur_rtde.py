@@ -8,7 +8,7 @@ RTDE (Real-Time Data Exchange, protocol version 2) streams the controller's stat
 counter into ``input_int_register_0``. The URScript from :func:`urscript`, started on the robot
 first, waits for the first new counter value, servoes to the registers, and stops the arm when the
 counter stops changing (its watchdog). The script and the adapter have been run against
-:class:`pegtube.robots.RtdeControllerEmulator` and, for the data stream, against the ur-rtde
+:class:`pegtube.sim.peers.RtdeControllerEmulator` and, for the data stream, against the ur-rtde
 client library; never against a physical controller.
 
 What the adapter checks: the controller's version and the frequency it allows; every reply and
@@ -38,9 +38,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pegtube.config_schema import from_mapping
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
-from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import GuardLimits, LinkGuard, config_from_mapping, limits_of, wait_readable
+from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
+from pegtube.robots.guard import LIMITS_MOVED, GuardLimits, LinkGuard, check_limits, wait_readable
 from pegtube.units import m_from_mm, mm_from_m
 
 # RTDE message types (protocol version 2)
@@ -257,9 +258,7 @@ class RtdeConfig:
         force_sign: +1 if ``actual_TCP_force`` is the force the environment applies to the tool
             (check once by pressing on the tool); -1 flips it.
         require_program: refuse to move unless the controller's program is playing (the URScript).
-        max_step_mm, max_step_deg, max_speed_mm_s, max_tilt_deg, workspace_mm,
-        track_tol_mm, track_tol_deg, track_lag_cycles, track_cycles: the link's limits
-            (:class:`pegtube.robots.guard.GuardLimits`).
+        limits: the link's limits (:class:`pegtube.robots.guard.GuardLimits`).
     """
 
     host: str = "127.0.0.1"
@@ -273,15 +272,7 @@ class RtdeConfig:
     force_source: str = "tcp"
     force_sign: float = 1.0
     require_program: bool = True
-    max_step_mm: float = 0.5
-    max_step_deg: float = 0.5
-    max_speed_mm_s: float = 50.0
-    max_tilt_deg: float = 20.0
-    workspace_mm: float = 60.0
-    track_tol_mm: float = 1.0
-    track_tol_deg: float = 1.0
-    track_lag_cycles: int = 8
-    track_cycles: int = 4
+    limits: GuardLimits = field(default_factory=GuardLimits)
 
     def __post_init__(self) -> None:
         if not isinstance(self.host, str) or not self.host or self.host == "0.0.0.0":
@@ -291,25 +282,21 @@ class RtdeConfig:
         check_choice("force_source", self.force_source, ("tcp", "none"))
         if self.force_sign not in (1, -1, 1.0, -1.0):
             raise PegtubeError(f"force_sign={self.force_sign!r}: allowed 1 or -1")
-        for name in ("timeout_s", "connect_timeout_s", "max_step_mm", "max_step_deg", "max_speed_mm_s",
-                     "workspace_mm", "track_tol_mm", "track_tol_deg"):
+        for name in ("timeout_s", "connect_timeout_s"):
             check_number(name, getattr(self, name), lo=0.0, lo_open=True, hi=1e4)
         check_number("period_tolerance", self.period_tolerance, lo=0.0, hi=1.0, lo_open=True)
-        check_number("max_tilt_deg", self.max_tilt_deg, lo=0.0, hi=45.0, lo_open=True)
-        for name in ("connect_packages", "track_lag_cycles", "track_cycles"):
-            check_number(name, getattr(self, name), lo=1, hi=10**6, integer=True)
-        if len(self.vertical_rotvec) != 3:
+        check_number("connect_packages", self.connect_packages, lo=1, hi=10**6, integer=True)
+        check_bool("require_program", self.require_program)
+        if not (isinstance(self.vertical_rotvec, tuple | list) and len(self.vertical_rotvec) == 3):
             raise PegtubeError(f"vertical_rotvec={self.vertical_rotvec!r}: three numbers [rad]")
         for v in self.vertical_rotvec:
             check_number("vertical_rotvec", v, lo=-10.0, hi=10.0)
-
-    @property
-    def limits(self) -> GuardLimits:
-        return limits_of(self)
+        check_limits(self.limits)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "robot") -> RtdeConfig:
-        return config_from_mapping(cls, data, where, tuples=("vertical_rotvec",))
+        """From a cell file's ``[robot]`` table (see :func:`pegtube.config_schema.from_mapping`)."""
+        return from_mapping(cls, data, where, moved=LIMITS_MOVED)
 
 
 @dataclass
@@ -326,15 +313,46 @@ class RtdeStats:
 class RtdeRobot:
     """A UR arm through RTDE. Implements :class:`pegtube.control.Robot`. Run :func:`urscript` on it first.
 
-    Construction connects, negotiates and checks the controller, observes ``connect_packages``
-    packages while holding the actual pose, and refuses to continue on anything unexpected.
+    Construction only configures; :meth:`connect` loads everything an episode runs for the first
+    time (:func:`pegtube.control.warmup.prepare_process`: once the script servoes, a pause of
+    0.1 s stops the arm), connects, negotiates and checks the controller, observes
+    ``connect_packages`` packages while holding the actual pose, and refuses to continue on
+    anything unexpected. :meth:`close` (or leaving the ``with`` block) ends it.
     """
 
     def __init__(self, config: RtdeConfig | None = None, *, simulated_time: bool = False) -> None:
-        self.cfg = cfg = config or RtdeConfig()
+        self.cfg = config or RtdeConfig()
         #: True against a lock-step peer whose clock waits for the set-points (a dry run)
         self.simulated_time = simulated_time
-        if not simulated_time:  # once the script servoes, its watchdog stops the arm after 0.1 s
+        self._R_vert = rot_from_rotvec(np.array(self.cfg.vertical_rotvec))
+        self.stats = RtdeStats()
+        self._sock: socket.socket | None = None
+        self._connected = False
+        self._closed = False
+
+    # --- lifecycle -------------------------------------------------------------------------------
+    def connect(self) -> RtdeRobot:
+        """Connect, negotiate, check the controller and the period, and hold the actual pose.
+
+        Returns:
+            the robot, connected.
+
+        Raises:
+            RtdeError: an unreachable or refusing controller, a wrong period or state, a timeout
+                (the link is then closed), or a link already connected or closed.
+        """
+        if self._connected or self._closed:
+            raise RtdeError("the RTDE link is " + ("closed" if self._closed else "already connected"))
+        try:
+            self._connect()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _connect(self) -> None:
+        cfg = self.cfg
+        if not self.simulated_time:
             from pegtube.control.warmup import prepare_process
 
             prepare_process()
@@ -346,77 +364,34 @@ class RtdeRobot:
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock.settimeout(cfg.timeout_s)  # reads wait in select(); a stuck send times out
         self._reader = PackageReader(self._sock)
-        self._R_vert = rot_from_rotvec(np.array(cfg.vertical_rotvec))
-        self.stats = RtdeStats()
-        self._closed = False
-        try:
-            self._handshake(deadline)
-            self._counter = 0
+        self._handshake(deadline)
+        self._counter = 0
+        self._receive(deadline)
+        self._t0 = self._ts
+        self._set = self._pose_of(self._pose_m)
+        self._target = self._set
+        arrivals = [time.monotonic()]
+        for _ in range(cfg.connect_packages):
+            self._send_setpoint(self._set)
             self._receive(deadline)
-            self._t0 = self._ts
-            self._set = self._pose_of(self._pose_m)
-            self._target = self._set
-            arrivals = [time.monotonic()]
-            for _ in range(cfg.connect_packages):
-                self._send_setpoint(self._set)
-                self._receive(deadline)
-                arrivals.append(time.monotonic())
-            period = float(np.median(np.diff(arrivals)))
-            self.stats.period_measured_s = period
-            if abs(period - self.period_s) > cfg.period_tolerance * self.period_s:
-                raise RtdeError(f"the controller streams every {1e3 * period:.1f} ms, requested "
-                                f"{cfg.frequency_hz:g} Hz ({1e3 * self.period_s:.1f} ms)")
-            self._check_state()
-            self._guard = LinkGuard(self._set, cfg.limits, self.period_s, RtdeError,
-                                    "check that the pegtube URScript runs and the TCP is the peg's "
-                                    "cap centre")
-        except BaseException:
-            self.close()
-            raise
-
-    # --- Robot protocol ----------------------------------------------------------------------
-    @property
-    def period_s(self) -> float:
-        return 1.0 / self.cfg.frequency_hz
-
-    def time_s(self) -> float:
-        return self._ts - self._t0
-
-    def read_pose(self) -> ToolPose:
-        return self._pose_of(self._pose_m)
-
-    def read_wrench(self, filtered: bool = True) -> Wrench:
-        # RTDE reports the TCP wrench as the controller filters it; raw and filtered are the same
-        if self._force is None:
-            raise RtdeError("no F/T on this link (force_source = none): read the force from the external "
-                            "sensor")
-        f = self._force * self.cfg.force_sign
-        return Wrench.from_array(f)
-
-    def command(self, pose: ToolPose) -> None:
-        """Set the target; it is approached within the step, speed, tilt and workspace limits."""
-        self._guard.check_target(pose)
-        self._target = pose
-
-    def cycle(self) -> None:
-        """Send the next (limited) set-point, then take the newest state package."""
-        self._set = self._guard.next_setpoint(self._set, self._target)
-        before = self.read_pose()
-        self._send_setpoint(self._set)
-        self._receive(time.monotonic() + self.cfg.timeout_s)
+            arrivals.append(time.monotonic())
+        period = float(np.median(np.diff(arrivals)))
+        self.stats.period_measured_s = period
+        if abs(period - self.period_s) > cfg.period_tolerance * self.period_s:
+            raise RtdeError(f"the controller streams every {1e3 * period:.1f} ms, requested "
+                            f"{cfg.frequency_hz:g} Hz ({1e3 * self.period_s:.1f} ms)")
         self._check_state()
-        self._guard.measured(before, self.read_pose())
-
-    def stop(self) -> None:
-        """Hold: the target becomes the current set-point."""
-        if hasattr(self, "_set"):
-            self._target = self._set
+        self._guard = LinkGuard(self._set, cfg.limits, self.period_s, RtdeError,
+                                "check that the pegtube URScript runs and the TCP is the peg's cap centre")
+        self._connected = True
 
     def close(self) -> None:
         """Pause the stream and close (the URScript's watchdog then stops the arm)."""
         if self._closed:
             return
         self._closed = True
+        if self._sock is None:
+            return
         try:
             self._sock.sendall(pack(PAUSE))
         except OSError:
@@ -428,6 +403,55 @@ class RtdeRobot:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    def _need(self) -> None:
+        if not self._connected:
+            raise RtdeError("not connected: call connect() first")
+        if self._closed:
+            raise RtdeError("the RTDE link is closed")
+
+    # --- Robot protocol ----------------------------------------------------------------------
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.cfg.frequency_hz
+
+    def time_s(self) -> float:
+        self._need()
+        return self._ts - self._t0
+
+    def read_pose(self) -> ToolPose:
+        self._need()
+        return self._pose_of(self._pose_m)
+
+    def read_wrench(self, filtered: bool = True) -> Wrench:
+        self._need()
+        # RTDE reports the TCP wrench as the controller filters it; raw and filtered are the same
+        if self._force is None:
+            raise RtdeError("no F/T on this link (force_source = none): read the force from the external "
+                            "sensor")
+        f = self._force * self.cfg.force_sign
+        return Wrench.from_array(f)
+
+    def command(self, pose: ToolPose) -> None:
+        """Set the target; it is approached within the step, speed, tilt and workspace limits."""
+        self._need()
+        self._guard.check_target(pose)
+        self._target = pose
+
+    def cycle(self) -> None:
+        """Send the next (limited) set-point, then take the newest state package."""
+        self._need()
+        self._set = self._guard.next_setpoint(self._set, self._target)
+        before = self.read_pose()
+        self._send_setpoint(self._set)
+        self._receive(time.monotonic() + self.cfg.timeout_s)
+        self._check_state()
+        self._guard.measured(before, self.read_pose())
+
+    def stop(self) -> None:
+        """Hold: the target becomes the current set-point."""
+        if hasattr(self, "_set"):
+            self._target = self._set
 
     # --- internals ---------------------------------------------------------------------------
     def _pose_of(self, p_m: np.ndarray) -> ToolPose:
@@ -442,6 +466,7 @@ class RtdeRobot:
     def _send_setpoint(self, p: ToolPose) -> None:
         self._counter = (self._counter + 1) % 2**31
         body = struct.pack(">B6di", self._in_id, *self._m_of(p), self._counter)
+        assert self._sock is not None
         try:
             self._sock.sendall(pack(DATA_PACKAGE, body))
         except OSError as exc:
@@ -467,6 +492,7 @@ class RtdeRobot:
             raise RtdeError(f"the controller reports an {name}: {msg}" + (f" ({src})" if src else ""))
 
     def _request(self, msg_type: int, payload: bytes, deadline: float) -> bytes:
+        assert self._sock is not None
         try:
             self._sock.sendall(pack(msg_type, payload))
         except OSError as exc:

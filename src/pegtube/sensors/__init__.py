@@ -1,11 +1,11 @@
 """External force/torque sensors, separate from the robot link: ATI Net F/T, OnRobot / OptoForce.
 
 ``SensorRobot(link, open_sensor(FtSensorConfig(...)))`` is a robot whose wrench comes from the
-sensor; :class:`RdtSensorEmulator` is a sensor box on 127.0.0.1 for dry runs and tests.
+sensor. A sensor box on 127.0.0.1 for dry runs and tests is the simulation's
+(:class:`pegtube.sim.peers.RdtSensorEmulator`).
 """
 
 from pegtube.sensors.combined import SensorRobot, tool_from_sensor
-from pegtube.sensors.emulator import EmulatorFaults, RdtSensorEmulator, sim_source
 from pegtube.sensors.netft import (
     AtiNetFt,
     FtSample,
@@ -19,16 +19,13 @@ from pegtube.sensors.netft import (
 
 __all__ = [
     "AtiNetFt",
-    "EmulatorFaults",
     "FtSample",
     "FtSensor",
     "FtSensorConfig",
     "FtStats",
     "RdtClient",
-    "RdtSensorEmulator",
     "SensorError",
     "SensorRobot",
     "open_sensor",
-    "sim_source",
     "tool_from_sensor",
 ]

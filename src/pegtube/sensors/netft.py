@@ -21,11 +21,12 @@ import math
 import socket
 import threading
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from pegtube.config_schema import EMPTY_IS_NONE, from_mapping
 from pegtube.control.robot import RobotError
 from pegtube.errors import PegtubeError, check_choice, check_number
 from pegtube.filters import LowPass
@@ -69,12 +70,13 @@ class FtSensorConfig:
             OptoForce Ethernet DAQ).
         host, port: the box (ATI's factory address is 192.168.1.1; RDT port 49152).
         http_port: ATI: where ``netftapi2.xml`` is served (calibration discovery).
-        counts_per_force, counts_per_torque: the scaling; ATI: None reads it from the box.
+        counts_per_force, counts_per_torque: the scaling; ATI: None (``""`` in a cell file) reads
+            it from the box.
             OnRobot: 10000 and 100000 by default (OnRobot's EtherDAQ example code; check yours).
         force_unit, torque_unit: the units of given counts (``N``, ``lbf``; ``N-m``, ``N-mm``, ...).
         rate_hz: the stream's expected rate: checked at start, and the low-pass is designed for it.
         filter_cutoff_hz: the real-time low-pass (4th-order Butterworth) at the sensor's rate;
-            None passes the raw samples.
+            None (``""`` in a cell file) passes the raw samples.
         max_age_s: the newest sample may be no older than this when read.
         max_gap: more RDT sequence numbers missing at once than this is a fault.
         start_timeout_s: the first sample must arrive within this.
@@ -90,12 +92,12 @@ class FtSensorConfig:
     host: str = "192.168.1.1"
     port: int = 49152
     http_port: int = 80
-    counts_per_force: float | None = None
-    counts_per_torque: float | None = None
+    counts_per_force: float | None = field(default=None, metadata=EMPTY_IS_NONE)
+    counts_per_torque: float | None = field(default=None, metadata=EMPTY_IS_NONE)
     force_unit: str = "N"
     torque_unit: str = "N-m"
     rate_hz: float = 1000.0
-    filter_cutoff_hz: float | None = 40.0
+    filter_cutoff_hz: float | None = field(default=40.0, metadata=EMPTY_IS_NONE)
     max_age_s: float = 0.02
     max_gap: int = 20
     start_timeout_s: float = 2.0
@@ -150,15 +152,8 @@ class FtSensorConfig:
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "ft") -> FtSensorConfig:
-        known = {f.name for f in fields(cls)}
-        bad = sorted(set(data) - known)
-        if bad:
-            raise PegtubeError(f"{where}: unknown keys {bad}; allowed: {', '.join(sorted(known))}")
-        kw: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()}
-        try:
-            return cls(**kw)
-        except PegtubeError as exc:
-            raise PegtubeError(f"{where}: {exc}") from None
+        """From a cell file's ``[ft]`` table (see :func:`pegtube.config_schema.from_mapping`)."""
+        return from_mapping(cls, data, where)
 
 
 @dataclass
@@ -500,7 +495,7 @@ class AtiNetFt(FtSensor):
 
         pynetft re-sends the start request, and a box that numbers the new stream from 1 then has
         every record dropped by pynetft as out of order until the numbers pass the old ones
-        (measured: 199 of 200 in 0.2 s, pynetft 2.1.3); so if pynetft drops records and none
+        (docs/robots.md, "What stops the episode", gives the count); so if pynetft drops records and none
         arrives in the 30 ms after the old stream's last, the client is started afresh (the bias
         stays in the box).
         """

@@ -31,12 +31,15 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
+    from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
+
     ap = argparse.ArgumentParser(prog="python -m pegtube.sim.serve", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", required=True, metavar="CELL.toml", help="the cell file to serve")
-    ap.add_argument("--offset", type=float, nargs=2, default=(-7.53, -7.2), metavar=("CX", "CY"),
+    ap.add_argument("--offset", type=float, nargs=2, default=DRY_RUN_OFFSET_MM, metavar=("CX", "CY"),
                     help="the simulated peg's start offset from the tube axis [mm]")
-    ap.add_argument("--start-z", type=float, default=3.0, help="start height above the tube top [mm]")
+    ap.add_argument("--start-z", type=float, default=DRY_RUN_START_Z_MM,
+                    help="start height above the tube top [mm]")
     ap.add_argument("--seed", type=int, default=0, help="seed of the simulated cell")
     ap.add_argument("--wait-start", action="store_true",
                     help="RSI: switch RSI on when the line 'start' arrives on stdin (RSI_ON)")
@@ -74,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {"kind": cell.kind, "priority": prio}
     try:
         if cell.ft is not None:
-            from pegtube.sensors import RdtSensorEmulator, sim_source
+            from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
             ft = cell.ft
             scale = ft.scaling() or (1e6, 1e6)
@@ -84,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
                                          http_port=ft.http_port).start()
         link = cell.robot
         if isinstance(link, RsiConfig):
-            from pegtube.robots.rsi_peer import RsiControllerEmulator
+            from pegtube.sim.peers import RsiControllerEmulator
 
             peer = RsiControllerEmulator(sim, (link.bind_host, link.bind_port), link.vertical_abc_deg,
                                          mode=link.mode, sentype=link.sentype, realtime=True,
@@ -96,12 +99,12 @@ def main(argv: list[str] | None = None) -> int:
                 return 0
             peer.start()
         elif isinstance(link, RtdeConfig):
-            from pegtube.robots.rtde_peer import RtdeControllerEmulator
+            from pegtube.sim.peers import RtdeControllerEmulator
 
             peer = RtdeControllerEmulator(sim, link.vertical_rotvec, host=link.host, port=link.port).start()
             print(f"ur-rtde controller ready ({prio}): RTDE on {link.host}:{link.port}", flush=True)
         else:
-            from pegtube.robots.ros2_peer import Ros2CellNode
+            from pegtube.sim.peers import Ros2CellNode
 
             peer = Ros2CellNode(sim, link, lockstep=False).start(a.max_seconds)
             print(f"ros2 driver ready ({prio}): {link.pose_topic}, {link.wrench_topic}", flush=True)

@@ -38,6 +38,7 @@ from pegtube.robots.ur_rtde import (
     START,
     PackageReader,
     RtdeClosed,
+    RtdeConfig,
     data_format,
     pack,
     rot_from_rotvec,
@@ -57,7 +58,7 @@ class RtdeControllerEmulator:
 
     Args:
         backend: the robot whose state is streamed and which the set-points move.
-        vertical_rotvec: the TCP's rotation vector with the peg vertical.
+        vertical_rotvec: the TCP's rotation vector with the peg vertical (default: the adapter's).
         port: 30004 like a controller, or 0 for any free port (tests of pegtube's own adapter).
         version: (major, minor, bugfix, build); major 5 allows 500 Hz, major 3 (CB3) 125 Hz.
         lockstep: see the module doc.
@@ -66,7 +67,8 @@ class RtdeControllerEmulator:
         corrupt: a hook that may change each outgoing data package's bytes (hostile tests).
     """
 
-    def __init__(self, backend: Robot, vertical_rotvec: tuple[float, float, float] = (math.pi, 0, 0), *,
+    def __init__(self, backend: Robot,
+                 vertical_rotvec: tuple[float, float, float] = RtdeConfig.vertical_rotvec, *,
                  host: str = "127.0.0.1", port: int = 0, version: tuple[int, int, int, int] = (5, 15, 0, 1),
                  lockstep: bool = False, paced_packages: int = 40, watchdog_s: float = 0.1,
                  corrupt: Callable[[bytes], bytes] | None = None) -> None:

@@ -11,7 +11,7 @@ relative mode, reports the correction in use (``<PosCorrMon>``), and breaks off 
 
 It is pegtube's own reading of the protocol: the tests run the adapter against RSIPI's
 ``EchoServer`` as well. Use it for a dry run of :class:`pegtube.robots.kuka_rsi.RsiRobot` with no
-robot, or in tests. Two clocks:
+robot (:mod:`pegtube.sim.dryrun`), or in tests. Two clocks:
 
 * lock-step (default, dry runs): the first ``paced_packets`` packets go out on the RSI clock (so
   the adapter measures the real period at connect), then the next packet goes out when the answer
@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from pegtube.control.robot import Robot, ToolPose, rot_from_tool, tool_from_rot
-from pegtube.robots.kuka_rsi import RsiError, abc_from_rot, parse_sen, rot_from_abc, wrap180
+from pegtube.robots.kuka_rsi import RsiConfig, RsiError, abc_from_rot, parse_sen, rot_from_abc, wrap180
 
 
 class RsiControllerEmulator:
@@ -43,9 +43,9 @@ class RsiControllerEmulator:
     Args:
         backend: the robot whose pose and wrench are sent, and which the corrections move.
         target: the adapter's (host, port).
-        vertical_abc_deg: the TCP's A, B, C with the peg vertical.
+        vertical_abc_deg: the TCP's A, B, C with the peg vertical (default: the adapter's).
         mode: "absolute" or "relative" (the KRL's RSI_ON argument).
-        sentype: the SENTYPE answers must carry.
+        sentype: the SENTYPE answers must carry (default: the adapter's).
         realtime: run on the RSI clock instead of lock-step.
         answer_timeout_s: how long a cycle waits for its answer.
         max_late: faulty cycles in a row before RSI breaks off.
@@ -60,8 +60,8 @@ class RsiControllerEmulator:
     """
 
     def __init__(self, backend: Robot, target: tuple[str, int],
-                 vertical_abc_deg: tuple[float, float, float] = (0.0, 0.0, 0.0), *,
-                 mode: str = "absolute", sentype: str = "ImFree", realtime: bool = False,
+                 vertical_abc_deg: tuple[float, float, float] = RsiConfig.vertical_abc_deg, *,
+                 mode: str = RsiConfig.mode, sentype: str = RsiConfig.sentype, realtime: bool = False,
                  answer_timeout_s: float = 0.5, max_late: int = 3, send_ft: bool = True,
                  send_correction: bool = True, ipoc_ms: bool = True, period_s: float | None = None,
                  paced_packets: int = 40, timeout_packets: int = 100, answer_window: float = 0.75) -> None:

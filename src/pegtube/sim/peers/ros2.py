@@ -12,7 +12,7 @@ targets.
 
 Run alone (a separate process, as a driver would be)::
 
-    python -m pegtube.robots.ros2_peer --offset -7.53 -7.2 [--seed 0] [--max-seconds 120]
+    python -m pegtube.sim.peers.ros2 --offset -7.53 -7.2 [--seed 0] [--max-seconds 120]
 """
 
 from __future__ import annotations
@@ -189,17 +189,19 @@ class Ros2CellNode:
 def main(argv: list[str] | None = None) -> int:
     import pegtube as pt
     from pegtube.sim import CellConfig, SimCell
+    from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
 
     ap = argparse.ArgumentParser(
-        prog="python -m pegtube.robots.ros2_peer",
+        prog="python -m pegtube.sim.peers.ros2",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ap.add_argument("--peg-radius", type=float, default=9.42)
     ap.add_argument("--inner-radius", type=float, default=9.70)
     ap.add_argument("--outer-radius", type=float, default=12.65)
-    ap.add_argument("--offset", type=float, nargs=2, default=(-7.53, -7.2), metavar=("CX", "CY"))
-    ap.add_argument("--start-z", type=float, default=3.0, help="start height above the tube top [mm]")
+    ap.add_argument("--offset", type=float, nargs=2, default=DRY_RUN_OFFSET_MM, metavar=("CX", "CY"))
+    ap.add_argument("--start-z", type=float, default=DRY_RUN_START_Z_MM,
+                    help="start height above the tube top [mm]")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--wrench-frame", choices=("base", "tool"), default="base")
     ap.add_argument(
