@@ -138,3 +138,182 @@ def test_absurd_parts_and_limits_are_refused_in_one_line(tmp_path, change, needl
     f.write_text(CELL.format(surface="surface_z_mm = 0.0").replace(*change))
     one_line_error(cli("insert", "--config", str(f), "--dry-run"), needle)
     one_line_error(cli("check", "--config", str(f), "--dry-run"), needle)
+
+
+# --- the flags are a view of the cell file -----------------------------------------------------
+FLAGS_AND_FILES = {
+    "kuka-rsi": (
+        ["--robot", "kuka-rsi", "--host", "192.168.1.10", "--port", "49153",
+         "--controller-host", "192.168.1.147", "--mode", "relative", "--sentype", "MYCELL",
+         "--vertical", "0", "90", "0", "--timeout", "0.4",
+         *PARTS, "--surface-z", "412.3", "--strategy", "spiral",
+         "--ft", "ati", "--ft-host", "192.168.1.1", "--ft-rate", "500", "--ft-counts-per-force", "1000000",
+         "--ft-counts-per-torque", "1000"],
+        """[robot]
+        kind = "kuka-rsi"
+        bind_host = "192.168.1.10"
+        bind_port = 49153
+        controller_host = "192.168.1.147"
+        mode = "relative"
+        sentype = "MYCELL"
+        vertical_abc_deg = [0, 90, 0]
+        timeout_s = 0.4
+        [parts]
+        peg_radius_mm = 9.42
+        inner_radius_mm = 9.70
+        outer_radius_mm = 12.65
+        [search]
+        tilt_deg = 7.5
+        surface_z_mm = 412.3
+        strategy = "spiral"
+        [ft]
+        kind = "ati"
+        host = "192.168.1.1"
+        rate_hz = 500
+        counts_per_force = 1000000
+        counts_per_torque = 1000
+        """),
+    "ur-rtde": (
+        ["--robot", "ur-rtde", "--host", "192.168.0.10", "--frequency", "500",
+         "--vertical", "3.14159", "0", "0", "--peg-radius", "4.0", "--inner-radius", "4.1", "--plate",
+         "--tube-height", "23", "--chamfer", "0.3",
+         "--chamfer-angle", "30", "--tilt", "5", "--touch-off", "--method", "fit"],
+        """[robot]
+        kind = "ur-rtde"
+        host = "192.168.0.10"
+        frequency_hz = 500.0
+        vertical_rotvec = [3.14159, 0, 0]
+        [parts]
+        peg_radius_mm = 4.0
+        inner_radius_mm = 4.1
+        plate = true
+        tube_height_mm = 23.0
+        chamfer_mm = 0.3
+        chamfer_angle_deg = 30.0
+        [search]
+        tilt_deg = 5.0
+        touch_off = true
+        method = "fit"
+        """),
+    "ros2": (
+        ["--robot", "ros2", "--frequency", "100", "--vertical", "0", "1", "0", "0", "--timeout", "2", *PARTS,
+         "--surface-z", "0"],
+        """[robot]
+        kind = "ros2"
+        rate_hz = 100.0
+        vertical_quat_xyzw = [0.0, 1.0, 0.0, 0.0]
+        timeout_s = 2.0
+        [parts]
+        peg_radius_mm = 9.42
+        inner_radius_mm = 9.70
+        outer_radius_mm = 12.65
+        [search]
+        tilt_deg = 7.5
+        surface_z_mm = 0.0
+        """),
+}
+
+
+def flags_cell(*argv):
+    from pegtube.cli import build_parser
+    from pegtube.cli.robot import cell_from_args
+
+    return cell_from_args(build_parser().parse_args(["insert", *argv]))
+
+
+@pytest.mark.parametrize("kind", list(FLAGS_AND_FILES))
+def test_flags_and_the_equivalent_cell_file_are_the_same_cell(kind, tmp_path):
+    from pegtube.robots.cellfile import load_cell
+
+    flags, text = FLAGS_AND_FILES[kind]
+    f = tmp_path / "cell.toml"
+    f.write_text(textwrap.dedent("        " + text))
+    from_file, from_flags = load_cell(f), flags_cell(*flags)
+    assert from_flags == from_file
+    # and with only the required flags, every other setting is the cell file's default
+    minimal = {"kuka-rsi": ["--host", "192.168.1.10"], "ur-rtde": ["--host", "192.168.0.10"],
+               "ros2": []}[kind]
+    key = {"kuka-rsi": 'bind_host = "192.168.1.10"\n', "ur-rtde": 'host = "192.168.0.10"\n', "ros2": ""}[kind]
+    f.write_text(f'[robot]\nkind = "{kind}"\n{key}[parts]\npeg_radius_mm = 9.42\ninner_radius_mm = 9.70\n'
+                 "outer_radius_mm = 12.65\n[search]\ntilt_deg = 7.5\nsurface_z_mm = 0.0\n")
+    assert flags_cell("--robot", kind, *minimal, *PARTS, "--surface-z", "0") == load_cell(f)
+
+
+def test_the_defaults_that_used_to_differ_between_the_flags_and_a_cell_file():
+    rsi = flags_cell("--robot", "kuka-rsi", "--host", "10.0.0.2", *PARTS, "--surface-z", "0").robot
+    assert (rsi.sentype, rsi.vertical_abc_deg, rsi.timeout_s) == ("PEGTUBE", (0.0, 180.0, 0.0), 0.5)
+
+
+@pytest.mark.parametrize("kind", list(FLAGS_AND_FILES))
+def test_print_config_is_a_cell_file_that_loads_back_to_the_same_cell(kind, tmp_path, capsys):
+    from pegtube.cli import main
+    from pegtube.robots.cellfile import load_cell
+
+    flags = FLAGS_AND_FILES[kind][0]
+    assert main(["insert", *flags, "--print-config"]) == 0
+    out, err = capsys.readouterr()
+    f = tmp_path / "printed.toml"
+    f.write_text(out)
+    assert err == "" and load_cell(f) == flags_cell(*flags)
+
+
+def test_print_config_from_the_command_line_and_with_a_cell_file(tmp_path):
+    proc = cli("insert", "--robot", "ros2", *PARTS, "--touch-off", "--print-config")
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert proc.stdout.startswith('[robot]\nkind = "ros2"\n') and "touch_off = true" in proc.stdout
+    f = tmp_path / "cell.toml"
+    f.write_text(CELL.format(surface="surface_z_mm = 0.0"))
+    proc = cli("check", "--config", str(f), "--print-config")
+    assert proc.returncode == 0 and 'sentype = "PEGTUBE"' in proc.stdout and "[search.safety]" in proc.stdout
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--robot", "ur-rtde", "--host", "h", "--sentype", "X"], "--sentype is not a setting of --robot ur-rtde "
+                                                                "(only of kuka-rsi)"),
+    (["--robot", "ros2", "--port", "5"], "--port is not a setting of --robot ros2"),
+    (["--robot", "ros2", "--ft-host", "1.2.3.4"], "--ft-host needs --ft ati, netft or onrobot"),
+    (["--robot", "ros2", "--vertical", "1", "0", "0"], "vertical_quat_xyzw=(1.0, 0.0, 0.0): four numbers"),
+    (["--robot", "kuka-rsi", "--host", "h", "--vertical", "0", "0"], "vertical_abc_deg=(0.0, 0.0): three"),
+    (["--config", "cell.toml", "--mode", "relative"], "--config replaces the link, part and procedure flags; "
+                                                      "remove --mode"),
+])
+def test_a_flag_that_is_not_a_key_of_this_cell_is_one_line(argv, needle):
+    parts = [] if "--config" in argv else [*PARTS, "--surface-z", "0"]
+    one_line_error(cli("check", *argv, *parts, "--print-config"), needle)
+
+
+def test_an_old_flat_limit_key_in_a_cell_file_is_one_line(tmp_path):
+    f = tmp_path / "cell.toml"
+    f.write_text(CELL.format(surface="surface_z_mm = 0.0").replace('mode = "absolute"',
+                                                                   'mode = "absolute"\nmax_step_mm = 0.3'))
+    one_line_error(cli("check", "--config", str(f), "--dry-run"),
+                   "[robot]: max_step_mm has moved: set max_step_mm in [robot.limits]")
+
+
+def test_robot_files_are_written_with_the_link_configs_defaults(tmp_path):
+    """The robot side agrees with the link's defaults: the SENTYPE, the port and the cycle a
+    KUKA adapter uses unless told otherwise, servoj's time at the RTDE link's rate."""
+    from pegtube.robots import RsiConfig, RtdeConfig
+    from pegtube.robots.robot_files import servo_time_for
+
+    rsi, rtde = RsiConfig(), RtdeConfig()
+    proc = cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path / "a"), "--pc-ip", "10.1.1.5")
+    assert proc.returncode == 0, proc.stderr
+    xml = (tmp_path / "a" / "pegtube_rsi_ethernet.xml").read_text()
+    assert f"<SENTYPE>{rsi.sentype}</SENTYPE>" in xml and f"<PORT>{rsi.bind_port}</PORT>" in xml
+    assert "RSI_ON(#ABSOLUTE, #IPO)" in (tmp_path / "a" / "pegtube_rsi.src").read_text()
+    assert rsi.mode == "absolute" and rsi.period_s == 0.012
+    proc = cli("robot-files", "--robot", "ur-rtde", "--out", str(tmp_path / "u"))
+    script = (tmp_path / "u" / "pegtube_servo.script").read_text()
+    assert proc.returncode == 0 and f"t={servo_time_for(rtde.frequency_hz):g}" in script
+    # a cell file gives the same files as the flags that amount to it
+    f = tmp_path / "cell.toml"
+    f.write_text(CELL.format(surface="surface_z_mm = 0.0").replace('mode = "absolute"', 'mode = "relative"'))
+    assert cli("robot-files", "--config", str(f), "--out", str(tmp_path / "c")).returncode == 0
+    assert cli("robot-files", "--robot", "kuka-rsi", "--pc-ip", "127.0.0.1", "--mode", "relative", "--out",
+               str(tmp_path / "f")).returncode == 0
+    for name in ("pegtube_rsi_ethernet.xml", "pegtube_rsi.src"):
+        assert (tmp_path / "c" / name).read_text() == (tmp_path / "f" / name).read_text()
+    one_line_error(cli("robot-files", "--robot", "kuka-rsi", "--out", str(tmp_path)), "needs --pc-ip")
+    one_line_error(cli("robot-files", "--robot", "ur-rtde", "--mode", "relative", "--out", str(tmp_path)),
+                   "--mode is not a setting of --robot ur-rtde")

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ pytest.importorskip("rclpy", reason="the ros2 extra is part of make test's envir
 
 import pegtube as pt
 from pegtube.control import InsertionConfig, InsertionController, ToolPose
+from pegtube.robots import GuardLimits
 from pegtube.robots.ros2 import Ros2Config, Ros2Robot, fill_pose_msg, tool_pose_from_msg
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
@@ -414,3 +416,33 @@ def test_an_impostor_present_before_connect_is_refused_before_anything_moves():
         node.close()
     assert len(refused_at) == 20
     assert all("second publisher" in why or "2 publishers" in why for _, why in refused_at), refused_at
+
+
+def test_the_node_reads_its_limits_as_a_table_and_names_a_moved_or_unknown_parameter():
+    """docs/ros2/params.yaml sets ``limits`` as a sub-table; ``-p limits.max_step_mm:=`` one value. A
+    parameter the node does not have would be ignored by ROS (a limit set under its old name would
+    not apply): it is refused in one line, naming where it is now."""
+    from pegtube.robots.ros2_action import InsertActionNode
+
+    params = Path(__file__).parents[1] / "docs" / "ros2" / "params.yaml"
+    node = InsertActionNode(args=["pegtube", "--ros-args", "--params-file", str(params),
+                                  "-p", "limits.max_step_mm:=0.3"])
+    try:
+        cfg = node.robot_config()
+    finally:
+        node.close()
+    assert cfg.limits == GuardLimits(max_step_mm=0.3) and cfg.rate_hz == 83.333
+    for given, needle in [("max_step_mm:=0.3", "parameters: max_step_mm has moved: set limits.max_step_mm"),
+                          ("track_cycles:=3", "set limits.track_grace_s, in seconds"),
+                          ("limits.max_stp_mm:=0.3", "parameters: unknown ['limits.max_stp_mm']; allowed: ")]:
+        node = InsertActionNode(args=["pegtube", "--ros-args", "-p", given])
+        try:
+            with pytest.raises(pt.PegtubeError) as exc:
+                node.robot_config()
+        finally:
+            node.close()
+        assert needle in str(exc.value) and "\n" not in str(exc.value)
+    proc = subprocess.run([sys.executable, "-m", "pegtube.cli", "ros2-serve", "-p", "workspace_mm:=20.0"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "workspace_mm has moved: set limits.workspace_mm" in proc.stderr

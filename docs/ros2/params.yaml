@@ -1,6 +1,10 @@
 # Parameters of the pegtube action node: pegtube ros2-serve --params-file docs/ros2/params.yaml
-# Every field of pegtube.robots.ros2.Ros2Config (lengths mm, angles deg, times s), and the cell's
-# safety limits (every field of pegtube.control.SafetyConfig): a goal may only tighten these.
+# Every field of pegtube.robots.ros2.Ros2Config (lengths mm, angles deg, times s), its link limits
+# under limits (every field of pegtube.robots.GuardLimits, the same as [robot.limits] in a cell
+# file; the names limits.max_step_mm, ... with -p), and the cell's safety limits under safety
+# (every field of pegtube.control.SafetyConfig): a goal may only tighten these. A parameter the
+# node does not have is refused in one line: before the limits had their own table they were
+# top-level names (max_step_mm, track_lag_cycles, ...), and the node says where each one is now.
 pegtube:
   ros__parameters:
     action_name: insert
@@ -16,11 +20,15 @@ pegtube:
     qos_depth: 10
     timeout_s: 0.5
     connect_timeout_s: 10.0
-    max_step_mm: 0.5
-    max_speed_mm_s: 50.0
-    max_tilt_deg: 20.0
-    workspace_mm: 60.0
     discovery_settle_s: 1.0                # publishers are counted this long after the first pose
+    limits:                                # the link's limits (pegtube.robots.GuardLimits)
+      max_step_mm: 0.5                     # per cycle
+      max_speed_mm_s: 50.0
+      max_tilt_deg: 20.0
+      workspace_mm: 60.0                   # half-size of the box around the start pose
+      track_tol_mm: 1.0
+      track_lag_s: 0.06                    # how far the pose may lag the targets (whole cycles)
+      track_grace_s: 0.032                 # off track this long: the link stops
     safety:                                # the cell's limits (pegtube.control.SafetyConfig)
       force_limit_n: 40.0
       jam_force_n: 25.0

@@ -5,8 +5,8 @@ frozen and validates itself in ``__post_init__``; what they share is how a table
 :func:`from_mapping` takes a parsed TOML table (a cell file's, a ROS 2 node's parameters, the
 CLI's flags) and names every mistake in one line, prefixed with where it was::
 
-    cell.toml: [robot] unknown keys ['bind_hots']; allowed: bind_host, bind_port, ...
-    cell.toml: [robot.limits] max_step_mm=-1 is out of range; allowed: ...
+    cell.toml: [robot]: unknown keys ['bind_hots']; allowed: bind_host, bind_port, ...
+    cell.toml: [robot.limits]: max_step_mm=-1 is out of range; allowed: ...
 
 It handles what TOML cannot say directly: a list where the dataclass holds a tuple, ``""`` for
 None where a field is declared so (``metadata=EMPTY_IS_NONE``; TOML has no null), and a nested
@@ -22,7 +22,7 @@ Box(size_mm=(3.0, 4.0))
 >>> from_mapping(Box, {"size": 3}, "cell.toml: [box]")
 Traceback (most recent call last):
 ...
-pegtube.errors.PegtubeError: cell.toml: [box] unknown keys ['size']; allowed: size_mm
+pegtube.errors.PegtubeError: cell.toml: [box]: unknown keys ['size']; allowed: size_mm
 >>> print(to_toml({"box": to_mapping(Box())}), end="")
 [box]
 size_mm = [1.0, 2.0]
@@ -97,13 +97,14 @@ def from_mapping(cls: type[C], data: object, where: str, *, moved: Moved | None 
             key, or a value the dataclass refuses (its message, prefixed with ``where``).
     """
     if not isinstance(data, dict):
-        raise PegtubeError(f"{where}: must be a table, got {data!r}")
+        raise PegtubeError(f"{where} must be a table, got {data!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - set(fields))
     for key in unknown:
         if moved and key in moved:
             table, new, note = moved[key]
-            raise PegtubeError(f"{where}: {key} has moved: set {new} in {subtable(where, table)}{note}")
+            here = where[where.rfind("["):] if where.endswith("]") else ""  # "[robot]" of "f: [robot]"
+            raise PegtubeError(f"{where}: {key} has moved: set {new} in {subtable(here, table)}{note}")
     if unknown:
         raise PegtubeError(f"{where}: unknown keys {unknown}; allowed: {', '.join(sorted(fields))}")
     kinds = _field_kinds(cls)  # type: ignore[arg-type]

@@ -262,14 +262,14 @@ def main(argv: list[str] | None = None) -> int:
         max_seconds = float(args[i + 1])
         del args[i : i + 2]
     node = InsertActionNode(args=["pegtube", *args])
-    node.robot_config()  # bad parameters: one line now, not at the first goal
-    node.safety_config()
-    print(
-        f"pegtube action server: {node.node.get_fully_qualified_name()} offers "
-        f"{node.node.get_parameter('action_name').value}",
-        flush=True,
-    )
     try:
+        node.robot_config()  # bad parameters: one line now, not at the first goal
+        node.safety_config()
+        print(
+            f"pegtube action server: {node.node.get_fully_qualified_name()} offers "
+            f"{node.node.get_parameter('action_name').value}",
+            flush=True,
+        )
         node.spin(max_seconds)
     except KeyboardInterrupt:
         pass
