@@ -242,6 +242,10 @@ def test_flags_and_the_equivalent_cell_file_are_the_same_cell(kind, tmp_path):
 def test_the_defaults_that_used_to_differ_between_the_flags_and_a_cell_file():
     rsi = flags_cell("--robot", "kuka-rsi", "--host", "10.0.0.2", *PARTS, "--surface-z", "0").robot
     assert (rsi.sentype, rsi.vertical_abc_deg, rsi.timeout_s) == ("PEGTUBE", (0.0, 180.0, 0.0), 0.5)
+    from pegtube.cli.robot import KINDS
+    from pegtube.robots.cellfile import ROBOT_KINDS
+
+    assert KINDS == ROBOT_KINDS  # --robot offers every kind a cell file accepts
 
 
 @pytest.mark.parametrize("kind", list(FLAGS_AND_FILES))

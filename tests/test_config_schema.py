@@ -108,3 +108,12 @@ def test_flatten_and_unflatten_are_inverse():
     flat = flatten(nested)
     assert flat == {"a": 1, "limits.max_step_mm": 0.5, "limits.deep.x": [1, 2], "b": "s"}
     assert unflatten(flat) == nested
+
+
+def test_without_a_prefix_the_message_is_the_dataclass_own():
+    with pytest.raises(PegtubeError, match=r"^unknown keys \['x'\]; allowed: gain$"):
+        from_mapping(Inner, {"x": 1}, "")
+    with pytest.raises(PegtubeError, match=r"^\[inner\]: gain=0 is out of range"):
+        from_mapping(Outer, {"name": "a", "inner": {"gain": 0}}, "")
+    with pytest.raises(PegtubeError, match=r"^Inner must be a table"):
+        from_mapping(Inner, 3, "")

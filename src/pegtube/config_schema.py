@@ -88,8 +88,8 @@ def from_mapping(cls: type[C], data: object, where: str, *, moved: Moved | None 
         cls: the dataclass.
         data: the table (a dict, e.g. from ``tomllib``); a field holding a dataclass takes a
             sub-table (or an instance of it).
-        where: the prefix of every error (``"cell.toml: [robot]"``); a sub-table's is
-            :func:`subtable` of it.
+        where: the prefix of every error (``"cell.toml: [robot]"``; ``""``: none); a
+            sub-table's is :func:`subtable` of it.
         moved: keys that moved elsewhere: named with where they are now, not as unknown.
 
     Raises:
@@ -97,23 +97,24 @@ def from_mapping(cls: type[C], data: object, where: str, *, moved: Moved | None 
             key, or a value the dataclass refuses (its message, prefixed with ``where``).
     """
     if not isinstance(data, dict):
-        raise PegtubeError(f"{where} must be a table, got {data!r}")
+        raise PegtubeError(f"{where or cls.__name__} must be a table, got {data!r}")
+    at = f"{where}: " if where else ""
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - set(fields))
     for key in unknown:
         if moved and key in moved:
             table, new, note = moved[key]
             here = where[where.rfind("["):] if where.endswith("]") else ""  # "[robot]" of "f: [robot]"
-            raise PegtubeError(f"{where}: {key} has moved: set {new} in {subtable(here, table)}{note}")
+            raise PegtubeError(f"{at}{key} has moved: set {new} in {subtable(here, table)}{note}")
     if unknown:
-        raise PegtubeError(f"{where}: unknown keys {unknown}; allowed: {', '.join(sorted(fields))}")
+        raise PegtubeError(f"{at}unknown keys {unknown}; allowed: {', '.join(sorted(fields))}")
     kinds = _field_kinds(cls)  # type: ignore[arg-type]
     missing = [name for name, f in fields.items() if _required(f) and name not in data]
     for name in missing:
         if kinds[name][1] is not None or kinds[name][2]:
             raise PegtubeError(f"{subtable(where, name)} is missing")
     if missing:
-        raise PegtubeError(f"{where}: {', '.join(missing)} {'is' if len(missing) == 1 else 'are'} required")
+        raise PegtubeError(f"{at}{', '.join(missing)} {'is' if len(missing) == 1 else 'are'} required")
     kw: dict[str, Any] = {}
     for key, value in data.items():
         is_tuple, nested, is_table = kinds[key]
@@ -130,7 +131,7 @@ def from_mapping(cls: type[C], data: object, where: str, *, moved: Moved | None 
     try:
         return cls(**kw)
     except PegtubeError as exc:
-        raise PegtubeError(f"{where}: {exc}") from None
+        raise PegtubeError(f"{at}{exc}") from None
 
 
 def to_mapping(obj: Any, *, changed_only: bool = False) -> dict[str, Any]:

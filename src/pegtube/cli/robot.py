@@ -61,8 +61,11 @@ def _default_texts() -> dict[str, Callable[[], str]]:
             from pegtube.config_schema import default_of
             from pegtube.robots.cellfile import LINK_CONFIGS
 
-            return ", ".join(f"{kind} {_show(default_of(LINK_CONFIGS[kind], key))}"
-                             for kind, key in LINK_FLAGS[dest].items())
+            keys = LINK_FLAGS[dest].items()
+            shown = {kind: _show(default_of(LINK_CONFIGS[kind], key)) for kind, key in keys}
+            if len(shown) == len(KINDS) and len(set(shown.values())) == 1:
+                return next(iter(shown.values()))  # every link's
+            return ", ".join(f"{kind} {v}" for kind, v in shown.items())
         return text
 
     def of(table: str, key: str) -> Callable[[], str]:
@@ -77,11 +80,11 @@ def _default_texts() -> dict[str, Callable[[], str]]:
             return _show(default_of(cls, key))
         return text
 
-    out = {dest: link(dest) for dest in LINK_FLAGS if dest != "host"}
+    out = {dest: link(dest) for dest in LINK_FLAGS if dest not in ("host", "controller_host")}
     out.update({d: of("parts", k) for d, k in PARTS_FLAGS.items() if d in ("tube_height", "chamfer",
                                                                            "chamfer_angle")})
     out.update({"strategy": of("search", "strategy"), "method": of("insertion", "method")})
-    out.update({d: of("ft", k) for d, k in FT_FLAGS.items()})
+    out.update({d: of("ft", k) for d, k in FT_FLAGS.items() if not d.startswith("ft_counts")})
 
     def offset() -> str:
         from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM
@@ -98,7 +101,7 @@ def _link_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--print-config", action="store_true",
                    help="print the cell file the flags amount to (TOML) and exit: save it, then use --config")
     add_parts(p, required=False, defaults=False)
-    g = p.add_argument_group("robot link (each flag is a key of the cell file's [robot] table)")
+    g = p.add_argument_group("robot link and surface (each flag sets one key of the cell file)")
     g.add_argument("--robot", choices=KINDS, help="the controller's interface: [robot] kind")
     g.add_argument("--host", help="RSI: this PC's address on the robot network (where RSI sends); "
                                   "RTDE: the controller's address; needed except with --dry-run")

@@ -1,6 +1,6 @@
 """Adapters from the :class:`pegtube.control.Robot` protocol to real controllers (KUKA RSI, UR RTDE,
 ROS 2 topics), their limits, the cell file and the robot-side files. The controllers' side, for dry
-runs and tests, is the simulation's (:mod:`pegtube.sim.peers`)."""
+runs and tests, is the simulation's (``sim/peers``): nothing here imports the simulation."""
 
 from pegtube.robots.guard import GuardLimits
 from pegtube.robots.kuka_rsi import RsiConfig, RsiError, RsiRobot

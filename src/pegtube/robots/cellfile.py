@@ -32,7 +32,8 @@ one-line errors that name the table and key::
 
 Every table is read by :func:`pegtube.config_schema.from_mapping` into its dataclass, whose
 defaults are the only ones. :func:`open_robot` turns a cell into a connected robot; a dry run
-(the same link against the simulated cell) is the simulation's, :func:`pegtube.sim.dryrun.open_dry_run`.
+(the same link against the simulated cell) is the simulation's (``open_dry_run`` in
+``sim/dryrun.py``, which calls :func:`open_robot`).
 """
 
 from __future__ import annotations

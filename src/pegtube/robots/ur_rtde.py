@@ -8,8 +8,8 @@ RTDE (Real-Time Data Exchange, protocol version 2) streams the controller's stat
 counter into ``input_int_register_0``. The URScript from :func:`urscript`, started on the robot
 first, waits for the first new counter value, servoes to the registers, and stops the arm when the
 counter stops changing (its watchdog). The script and the adapter have been run against
-:class:`pegtube.sim.peers.RtdeControllerEmulator` and, for the data stream, against the ur-rtde
-client library; never against a physical controller.
+the simulation's controller peer (``RtdeControllerEmulator``, in ``sim/peers``) and, for the data
+stream, against the ur-rtde client library; never against a physical controller.
 
 What the adapter checks: the controller's version and the frequency it allows; every reply and
 data package's size; the measured package period at connect; that the program is running and the

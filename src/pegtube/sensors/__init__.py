@@ -2,7 +2,7 @@
 
 ``SensorRobot(link, open_sensor(FtSensorConfig(...)))`` is a robot whose wrench comes from the
 sensor. A sensor box on 127.0.0.1 for dry runs and tests is the simulation's
-(:class:`pegtube.sim.peers.RdtSensorEmulator`).
+(``RdtSensorEmulator`` in ``sim/peers``).
 """
 
 from pegtube.sensors.combined import SensorRobot, tool_from_sensor
