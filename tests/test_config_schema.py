@@ -113,7 +113,13 @@ def test_flatten_and_unflatten_are_inverse():
 def test_without_a_prefix_the_message_is_the_dataclass_own():
     with pytest.raises(PegtubeError, match=r"^unknown keys \['x'\]; allowed: gain$"):
         from_mapping(Inner, {"x": 1}, "")
-    with pytest.raises(PegtubeError, match=r"^\[inner\]: gain=0 is out of range"):
+    with pytest.raises(PegtubeError, match=r"^inner: gain=0 is out of range"):
         from_mapping(Outer, {"name": "a", "inner": {"gain": 0}}, "")
+    # a prefix that is not a cell file's table: a dotted path (as control/config.py's has been)
+    with pytest.raises(PegtubeError, match=r"^search\.inner: unknown keys \['g'\]"):
+        from_mapping(Outer, {"name": "a", "inner": {"g": 0}}, "search")
+    with pytest.raises(PegtubeError, match=r"^parameters: old_gain has moved: set inner\.gain$"):
+        from_mapping(Outer, {"name": "a", "old_gain": 0}, "parameters",
+                     moved={"old_gain": ("inner", "gain", "")})
     with pytest.raises(PegtubeError, match=r"^Inner must be a table"):
         from_mapping(Inner, 3, "")

@@ -52,14 +52,15 @@ Moved = Mapping[str, tuple[str, str, str]]
 
 
 def subtable(where: str, name: str) -> str:
-    """The prefix of sub-table ``name`` of the table at ``where``.
+    """The prefix of sub-table ``name`` of the table at ``where``: inside the brackets of a cell
+    file's table, else a dotted path (the ROS 2 parameters' and a campaign's ``search.safety``).
 
-    >>> subtable("cell.toml: [robot]", "limits"), subtable("parameters", "limits"), subtable("", "ft")
-    ('cell.toml: [robot.limits]', 'parameters: [limits]', '[ft]')
+    >>> subtable("cell.toml: [robot]", "limits"), subtable("search", "safety"), subtable("", "safety")
+    ('cell.toml: [robot.limits]', 'search.safety', 'safety')
     """
     if where.endswith("]"):
         return f"{where[:-1]}.{name}]"
-    return f"{where}: [{name}]" if where else f"[{name}]"
+    return f"{where}.{name}" if where else name
 
 
 @functools.cache
@@ -104,15 +105,18 @@ def from_mapping(cls: type[C], data: object, where: str, *, moved: Moved | None 
     for key in unknown:
         if moved and key in moved:
             table, new, note = moved[key]
-            here = where[where.rfind("["):] if where.endswith("]") else ""  # "[robot]" of "f: [robot]"
-            raise PegtubeError(f"{at}{key} has moved: set {new} in {subtable(here, table)}{note}")
+            if where.endswith("]"):  # set it in [robot.limits] (of "cell.toml: [robot]")
+                there = f"{new} in {subtable(where[where.rfind('['):], table)}"
+            else:  # set limits.max_step_mm
+                there = f"{table}.{new}"
+            raise PegtubeError(f"{at}{key} has moved: set {there}{note}")
     if unknown:
         raise PegtubeError(f"{at}unknown keys {unknown}; allowed: {', '.join(sorted(fields))}")
     kinds = _field_kinds(cls)  # type: ignore[arg-type]
     missing = [name for name, f in fields.items() if _required(f) and name not in data]
     for name in missing:
         if kinds[name][1] is not None or kinds[name][2]:
-            raise PegtubeError(f"{subtable(where, name)} is missing")
+            raise PegtubeError(f"{at}[{name}] is missing")
     if missing:
         raise PegtubeError(f"{at}{', '.join(missing)} {'is' if len(missing) == 1 else 'are'} required")
     kw: dict[str, Any] = {}
@@ -122,7 +126,8 @@ def from_mapping(cls: type[C], data: object, where: str, *, moved: Moved | None 
             value = None
         elif (nested is not None and not isinstance(value, nested)) or is_table:
             if not isinstance(value, dict):
-                raise PegtubeError(f"{subtable(where, key)} must be a table, got {value!r}")
+                name = subtable(where, key) if nested is not None else f"{at}[{key}]"
+                raise PegtubeError(f"{name} must be a table, got {value!r}")
             if nested is not None:
                 value = from_mapping(nested, value, subtable(where, key))
         elif is_tuple and isinstance(value, list):
