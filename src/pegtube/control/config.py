@@ -6,9 +6,10 @@ that name the bad value and what is allowed. mm, deg, N, s.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
+from pegtube.config_schema import from_mapping
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 
 LOCATE_METHODS = ("auto", "argmin", "cusp", "fit", "particle")
@@ -155,7 +156,7 @@ class SafetyConfig:
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "safety") -> SafetyConfig:
         """Build from a dict (a TOML table); unknown keys are errors."""
-        return _from_mapping(cls, data, where)
+        return from_mapping(cls, data, where)
 
     def loosened_by(self, other: SafetyConfig) -> list[str]:
         """The settings in which ``other`` is less safe than this one, in words (empty: none).
@@ -354,7 +355,7 @@ class InsertionConfig:
     @classmethod
     def from_mapping(cls, data: dict[str, Any], where: str = "") -> InsertionConfig:
         """Build from a dict (a TOML table), with a ``safety`` sub-table; unknown keys are errors."""
-        return _from_mapping(cls, data, where)
+        return from_mapping(cls, data, where)
 
     def arc_stop_sigma_mm(self, clearance_mm: float) -> float:
         """How tight (1 sigma) and how close two arc fits must be to stop the rotation [mm]:
@@ -375,20 +376,3 @@ class InsertionConfig:
         if self.start_sigma_mm is not None:
             return 2.0 * self.start_sigma_mm**2
         return self.prior_radius_mm(peg_radius_mm) ** 2 / 3.0
-
-
-def _from_mapping(cls: Any, data: dict[str, Any], where: str) -> Any:
-    if not isinstance(data, dict):
-        raise PegtubeError(f"{where or cls.__name__} must be a table, got {data!r}")
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise PegtubeError(f"{where + ': ' if where else ''}unknown keys {unknown}; allowed: "
-                           f"{', '.join(sorted(known))}")
-    kw = dict(data)
-    if "safety" in kw:
-        kw["safety"] = _from_mapping(SafetyConfig, kw["safety"], f"{where}.safety" if where else "safety")
-    try:
-        return cls(**kw)
-    except PegtubeError as exc:
-        raise PegtubeError(f"{where + ': ' if where else ''}{exc}") from None
