@@ -2,6 +2,25 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
+
 # the brute-force reference lives beside the tests
 sys.path.insert(0, str(Path(__file__).parent))
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@pytest.fixture
+def realtime_harness():
+    """The test's thread, and every thread and process it starts, at real-time priority (when the
+    kernel allows it): an emulated box or controller stands in for a device with its own CPU, and
+    the cell is the robot's physics. Beside a busy host (CI, two CPU hogs) their threads at normal
+    priority were held up for tens of milliseconds, which a real box never is. Back to normal after."""
+    from pegtube.control.realtime import set_realtime_priority
+
+    before = os.sched_getscheduler(0), os.sched_getparam(0)
+    set_realtime_priority(40, reset_on_fork=False)
+    yield
+    try:
+        os.sched_setscheduler(0, *before)
+    except OSError:
+        pass

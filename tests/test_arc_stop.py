@@ -11,6 +11,9 @@ from pegtube.control import InsertionConfig, InsertionController
 from pegtube.control.arcstop import ArcStop
 from pegtube.estimation import clean_profile, locate_arc
 
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("realtime")
+
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 
 

@@ -7,6 +7,9 @@ import textwrap
 
 import pytest
 
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("realtime")
+
 PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5"]
 CELL = textwrap.dedent("""\
     [robot]

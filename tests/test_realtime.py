@@ -12,6 +12,9 @@ from pegtube.control import InsertionConfig, InsertionController
 from pegtube.control.realtime import LoopStats, LoopTimer
 from pegtube.errors import PegtubeError
 
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("realtime")
+
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 
 
@@ -120,6 +123,7 @@ def test_warm_up_loads_every_kernel_an_episode_uses_in_a_fresh_process():
     code = f"""
 import pegtube.geometry._kernels as K, pegtube.filters as F
 from pegtube.control.warmup import prepare_process
+
 rep = prepare_process()
 missing = [n for n in {entry!r} if not getattr(K, n).signatures]
 missing += [] if F.sosfilt_block.signatures else ["sosfilt_block"]

@@ -25,6 +25,9 @@ from pegtube.robots.robot_files import krl_program, rsi_ethernet_config
 from pegtube.sim import CellConfig, SimCell
 from pegtube.sim.peers import RsiControllerEmulator
 
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("realtime")
+
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 VERTICAL = (0.0, 180.0, 0.0)  # a tool pointing down, as on a real flange
 PEERS = Path(__file__).parent / "peers"
@@ -191,7 +194,7 @@ def test_wrong_period_is_refused_before_the_first_move():
     robot = RsiRobot(lo(period_s=0.012))
     peer = RsiControllerEmulator(cell, robot.address, VERTICAL, realtime=True, period_s=0.004).start()
     try:
-        with robot, pytest.raises(RsiError, match=r"sends every 4\.0 ms, configured period_s = 12\.0 ms"):
+        with robot, pytest.raises(RsiError, match=r"sends every [3-7]\.\d ms, configured period_s = 12\.0"):
             robot.connect()
     finally:
         peer.stop()
@@ -363,6 +366,11 @@ def test_restart_while_rsi_holds_a_correction_does_not_jump():
 
 
 # --- against RSIPI's EchoServer ------------------------------------------------------------------
+#: RSIPI sleeps its 12 ms between packets: on a busy host its period stretched to 15.6 ms (a KRC's
+#: does not), so the adapters that talk to it allow that at connect
+RSIPI_PERIOD_TOLERANCE = 0.5
+
+
 @contextlib.contextmanager
 def rsipi(tmp_path, port, mode, ft=True, seconds=30.0):
     """RSIPI's EchoServer in a subprocess on loopback; yields; then its final report (a dict)."""
@@ -393,6 +401,7 @@ def rsipi(tmp_path, port, mode, ft=True, seconds=30.0):
 @pytest.mark.parametrize("mode", ["absolute", "relative"])
 def test_session_against_rsipi_echo_server_reaches_commanded_moves(tmp_path, mode):
     robot = RsiRobot(lo(mode=mode, sentype="PEGTUBE", vertical_abc_deg=(0.0, 0.0, 0.0), max_step_mm=0.4,
+                        period_tolerance=RSIPI_PERIOD_TOLERANCE,
                         max_step_deg=0.3, stop_tag="Stop"))
     with rsipi(tmp_path, robot.address[1], mode) as report, robot:
         robot.connect()
@@ -415,7 +424,8 @@ def test_session_against_rsipi_echo_server_reaches_commanded_moves(tmp_path, mod
 
 
 def test_absolute_corrections_to_rsipi_in_relative_mode_are_stopped(tmp_path):
-    robot = RsiRobot(lo(mode="absolute", sentype="PEGTUBE", vertical_abc_deg=(0.0, 0.0, 0.0)))
+    robot = RsiRobot(lo(mode="absolute", sentype="PEGTUBE", vertical_abc_deg=(0.0, 0.0, 0.0),
+                        period_tolerance=RSIPI_PERIOD_TOLERANCE))
     with rsipi(tmp_path, robot.address[1], "relative") as report, robot:
         robot.connect()
         p0 = robot.read_pose()

@@ -23,6 +23,9 @@ from pegtube.control import InsertionConfig, InsertionController, ToolPose
 from pegtube.robots import GuardLimits
 from pegtube.robots.ros2 import Ros2Config, Ros2Robot, fill_pose_msg, tool_pose_from_msg
 
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("realtime")
+
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 FIG5 = (-7.53, -7.2)
 CFG = Ros2Config(timeout_s=3.0)  # a loaded 2-core CI host: generous deadlines, same logic
@@ -224,7 +227,10 @@ def test_a_second_pose_publisher_is_refused_at_connect_and_while_running():
     finally:
         node.close()
     assert not res.success and res.fault == "robot-error", res.outcome
-    assert "publishers on /pegtube/tcp_pose" in res.outcome or "stamp jumped" in res.outcome
+    # named as a second publisher once DDS has discovered it; its first message can come before
+    # that, and then the link's guard stops on the runaway (under load in CI: once)
+    causes = ("publishers on /pegtube/tcp_pose", "stamp jumped", "runaway")
+    assert any(why in res.outcome for why in causes), res.outcome
     z = np.asarray(res.trace["z_mm"])
     assert np.all(np.isfinite(z)) and z.max() < 20.0  # the impostor's z = 500 mm was never used
 

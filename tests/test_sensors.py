@@ -21,6 +21,10 @@ from pegtube.sensors import (
 from pegtube.sensors.rdt import CMD_BIAS, Record, parse_request, request, status_text
 from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
+# the box emulator is a thread of this process: at the priority a device with its own CPU has
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime")]
+
 LOAD = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])
 
 
@@ -179,7 +183,10 @@ def test_full_fig5_episode_with_the_force_only_from_the_emulated_net_ft():
     em = RdtSensorEmulator(sim_source(cell), rate_hz=1000, noise_n=0.05, torque_unit=4,
                            counts_per_torque=1000.0).start()
     try:
-        with open_sensor(FtSensorConfig(host="127.0.0.1", port=em.address[1], http_port=em.http_port)) as s:
+        # pegtube's client: see EPISODE_BACKEND in test_sensors_real_data.py
+        with open_sensor(FtSensorConfig(host="127.0.0.1", port=em.address[1], http_port=em.http_port,
+                                        backend="pegtube", counts_per_force=1e6, counts_per_torque=1000.0,
+                                        torque_unit="N-mm")) as s:
             robot = SensorRobot(Paced(cell), s)
             # the cell's own sensor is never read: it would say zero
             cell.read_wrench = lambda filtered=True: (_ for _ in ()).throw(AssertionError("read the cell"))

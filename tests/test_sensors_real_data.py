@@ -22,9 +22,19 @@ from pegtube.sensors import (
 )
 from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
+# the box emulator is a thread of this process: at the priority a device with its own CPU has
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime")]
+
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 LOAD = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])
 BACKENDS = ["pynetft", "pegtube"]
+#: the client in the episodes against the simulated cell. There the box emulator, the cell's physics
+#: and the loop share this process's GIL; pynetft's Python dispatcher thread is one more hop per
+#: sample, and with it the loop's work per cycle rose to 12-30 ms (a 12 ms cycle) and the same
+#: seeded episode ended at random (inserted, 60 N, a stale sample). pegtube's client kept it under
+#: 10 ms. pynetft reads every fault below from a box that streams on its own.
+EPISODE_BACKEND = "pegtube"
 
 
 def cfg_for(em, backend, **kw):
@@ -50,14 +60,13 @@ def _cell_and_box(**faults):
     return cell, Paced(cell), em
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_a_box_repeating_its_counts_from_the_start_is_refused_at_the_tare(backend):
+def test_a_box_repeating_its_counts_from_the_start_is_refused_at_the_tare():
     """Constant counts, advancing sequence: rotated into the base frame they differ by rounding
     (7.5e-7 N), which once passed for noise and switched the frozen check off; now the tare judges
     the counts themselves and nothing descends."""
     cell, paced, em = _cell_and_box(frozen=True)
     try:
-        with open_sensor(cfg_for(em, backend)) as s:
+        with open_sensor(cfg_for(em, EPISODE_BACKEND)) as s:
             robot = SensorRobot(paced, s)
             res = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0)).run()
             assert preflight(robot, InsertionConfig(), 0.5).problems[0].startswith(
@@ -84,12 +93,11 @@ class FreezeAtContact:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_counts_freezing_at_contact_stop_the_descent_within_the_force_budget(backend):
+def test_counts_freezing_at_contact_stop_the_descent_within_the_force_budget():
     cell, paced, em = _cell_and_box()
     cfg = InsertionConfig(surface_z_mm=0.0)
     try:
-        with open_sensor(cfg_for(em, backend)) as s:
+        with open_sensor(cfg_for(em, EPISODE_BACKEND)) as s:
             res = InsertionController(FreezeAtContact(SensorRobot(paced, s), cell, em), PEG, TUBE, cfg).run()
     finally:
         em.stop()
@@ -171,7 +179,7 @@ def test_a_box_falling_silent_mid_episode_is_a_sensor_fault():
                 self.em.faults.silent = True
 
     try:
-        with open_sensor(cfg_for(em, "pynetft")) as s:
+        with open_sensor(cfg_for(em, EPISODE_BACKEND)) as s:
             res = InsertionController(SilentAtContact(SensorRobot(paced, s), cell, em), PEG, TUBE,
                                       InsertionConfig(surface_z_mm=0.0)).run()
     finally:

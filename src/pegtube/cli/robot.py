@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -326,7 +325,7 @@ def open_link(cell: Any, args: argparse.Namespace) -> Any:
         from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM, open_dry_run
 
         offset = tuple(args.dry_run_offset) if args.dry_run_offset else DRY_RUN_OFFSET_MM
-        return open_dry_run(cell, offset, seed=args.seed)
+        return open_dry_run(cell, offset, seed=args.seed, peer_rt_priority=args.rt_priority)
     from pegtube.robots.cellfile import open_robot
 
     return open_robot(cell)
@@ -390,13 +389,9 @@ def cmd_insert(args: argparse.Namespace) -> int:
         with open_link(cell, args) as robot:
             res = InsertionController(robot, cell.peg, cell.tube, cell.insertion,
                                       log=None if args.json else print, strategy=cell.make_strategy()).run()
-            sim = getattr(robot, "dry_run_cell", None)
-            if sim is not None:  # a dry run: the simulator knows the truth
-                x, y, z = sim.tcp_in_tube_mm()
-                inside = (z < -0.5 * cell.insertion.insert_depth_mm
-                          and math.hypot(x, y) < cell.tube.inner_radius_mm)
-                res.extra.update({"dry_run_truly_inserted": bool(inside),
-                                  "peak_true_force_n": sim.peak_true_force_n})
+            truth = getattr(robot, "dry_run_truth", None)
+        if truth is not None:  # a dry run: the simulator knows the truth
+            res.extra.update(truth())
     except RobotError as exc:
         sys.stderr.write(f"pegtube: robot link failed: {exc}\n")
         return 1

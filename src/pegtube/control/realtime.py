@@ -15,10 +15,12 @@ the second runs in a worker process while the loop holds (:mod:`pegtube.control.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -50,6 +52,36 @@ def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
         return (f"real-time priority {priority} refused ({exc}); running at normal priority: late cycles "
                 "are likelier on a busy PC (see docs/realtime.md)")
     return f"real-time priority {priority} (SCHED_FIFO)"
+
+
+@contextlib.contextmanager
+def threads_inherit_priority() -> Iterator[None]:
+    """Threads started inside this block run at the calling thread's real-time priority.
+
+    :func:`set_realtime_priority` starts everything later at normal priority (``reset_on_fork``),
+    but an F/T client's receiver thread is on the control path: at normal priority beside two
+    CPU-bound processes it was held up for more than the sensor's ``max_age_s`` (20 ms), and the
+    loop stopped on a stale sample the box had sent in time. So the sensor opens inside this
+    block. Nothing happens if the caller is not real-time or the kernel refuses.
+    """
+    reset = getattr(os, "SCHED_RESET_ON_FORK", 0)
+    try:
+        policy = os.sched_getscheduler(0)
+        param = os.sched_getparam(0)
+    except (AttributeError, OSError):
+        policy, param = 0, None
+    if not reset or not policy & reset or param is None:
+        yield
+        return
+    try:
+        os.sched_setscheduler(0, policy & ~reset, param)
+    except OSError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, param)
 
 
 @dataclass(frozen=True)

@@ -463,7 +463,13 @@ class Ros2Robot:
             raise err
         self._last_stamp = pose_t
         self._last_wall = time.monotonic()
-        self._guard.measured(before, self.read_pose())
+        try:
+            self._guard.measured(before, self.read_pose())
+        except Ros2Error:
+            # a pose far off may be another node's (the graph is otherwise checked every
+            # GRAPH_CHECK_CYCLES): name that cause if it is the one
+            self._check_graph()
+            raise
         self._cycles += 1
         if self._cycles % GRAPH_CHECK_CYCLES == 0:
             self._check_graph()

@@ -522,7 +522,13 @@ class AtiNetFt(FtSensor):
 
 
 def open_sensor(cfg: FtSensorConfig) -> FtSensor:
-    """The right client for the box, started (the first samples arrived, the rate checked)."""
-    if cfg.kind == "ati" and cfg.backend == "pynetft":
-        return AtiNetFt(cfg).start()
-    return RdtClient(cfg).start()
+    """The right client for the box, started (the first samples arrived, the rate checked).
+
+    Its receiver thread runs at the caller's real-time priority (the control loop's, see
+    :func:`pegtube.control.realtime.threads_inherit_priority`): it is on the control path."""
+    from pegtube.control.realtime import threads_inherit_priority
+
+    with threads_inherit_priority():
+        if cfg.kind == "ati" and cfg.backend == "pynetft":
+            return AtiNetFt(cfg).start()
+        return RdtClient(cfg).start()

@@ -5,16 +5,27 @@ parts; with ``[ft]``, an emulated sensor box streams the cell's force.
 ``pegtube insert --config cell.toml --dry-run`` runs it. The link is the real one, opened by
 :func:`pegtube.robots.cellfile.open_robot` exactly as for a robot; only its addresses and its
 cycle are the simulated cell's. The peers wait for pegtube (lock-step): a dry run rehearses the
-protocol, not the timing, unless an ``[ft]`` box streams on the wall clock (then the controller's
-peer keeps the wall clock too). ``python -m pegtube.sim.serve`` plays the controller on its own
-clock instead.
+protocol, not the timing. With an ``[ft]`` box, which streams on the wall clock, the cell, its
+controller and the box run on the wall clock in a process of their own (``python -m
+pegtube.sim.serve``, as a real controller and box are devices of their own): in pegtube's process,
+their threads, the physics and the sensor client shared one GIL, and the loop was late and the
+force a cycle old at random. ``python -m pegtube.sim.serve`` plays the controller on its own clock
+for any cell file.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
+import socket
+import subprocess
+import sys
+import tempfile
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pegtube.errors import PegtubeError
@@ -31,11 +42,13 @@ DRY_RUN_START_Z_MM = 3.0
 
 @contextlib.contextmanager
 def open_dry_run(cell: CellFile, offset_mm: tuple[float, float] = DRY_RUN_OFFSET_MM,
-                 seed: int = 0) -> Iterator[Robot]:
+                 seed: int = 0, peer_rt_priority: int = 0) -> Iterator[Robot]:
     """The cell's link, connected to its controller's peer driving the simulated cell; closed on exit.
 
     The peg starts ``offset_mm`` from the tube axis, 3 mm above the tube top at z = 0. The robot
-    yielded carries the simulated cell as ``dry_run_cell`` (its truth, for the report).
+    yielded carries ``dry_run_truth``: a function that gives, once the block has exited, the
+    simulator's truth (``truly_inserted``, ``peak_true_force_n``) for the report. With ``[ft]`` the
+    peers run in a process of their own (at SCHED_FIFO ``peer_rt_priority`` if not 0).
 
     Raises:
         PegtubeError: a ``surface_z_mm`` other than 0 (the simulated tube's top is at z = 0).
@@ -44,29 +57,17 @@ def open_dry_run(cell: CellFile, offset_mm: tuple[float, float] = DRY_RUN_OFFSET
     from pegtube.robots.kuka_rsi import RsiConfig
     from pegtube.robots.ur_rtde import RtdeConfig
     from pegtube.sim import SimCell
-    from pegtube.sim.peers import (
-        RdtSensorEmulator,
-        Ros2CellNode,
-        RsiControllerEmulator,
-        RtdeControllerEmulator,
-        sim_source,
-    )
+    from pegtube.sim.peers import Ros2CellNode, RsiControllerEmulator, RtdeControllerEmulator
 
     if cell.insertion.surface_z_mm not in (None, 0.0):
         raise PegtubeError("--dry-run simulates a tube whose top is at z = 0: give surface_z_mm = 0 "
                            "or touch_off = true")
+    if cell.ft is not None:
+        with _served(cell, offset_mm, seed, peer_rt_priority) as robot:
+            yield robot
+        return
     sim = SimCell(cell.peg, cell.tube, (offset_mm[0], offset_mm[1], DRY_RUN_START_Z_MM), seed=seed)
-    realtime = cell.ft is not None  # a sensor streams on the wall clock: the cell must keep it too
     with contextlib.ExitStack() as stack:  # the peers stop after the link has closed
-        ft = cell.ft
-        if ft is not None:
-            scale = ft.scaling() or (1e6, 1e6)
-            emulator = RdtSensorEmulator(sim_source(sim), rate_hz=ft.rate_hz, kind=ft.kind,
-                                         counts_per_force=scale[0], counts_per_torque=scale[1],
-                                         seed=seed).start()
-            stack.callback(emulator.stop)
-            ft = replace(ft, host="127.0.0.1", port=emulator.address[1],
-                         http_port=emulator.http_port or ft.http_port)
         link: Any = cell.robot
         before_connect: Callable[[Any], None] | None = None
         if isinstance(link, RsiConfig):
@@ -76,19 +77,121 @@ def open_dry_run(cell: CellFile, offset_mm: tuple[float, float] = DRY_RUN_OFFSET
             def rsi_on(robot: Any) -> None:  # the KRC starts sending to the bound link
                 peer = RsiControllerEmulator(sim, robot.address, rsi.vertical_abc_deg, mode=rsi.mode,
                                              sentype=rsi.sentype, send_ft=rsi.force_tag is not None,
-                                             realtime=realtime).start()
+                                             realtime=False).start()
                 stack.callback(peer.stop)
 
             before_connect = rsi_on
         elif isinstance(link, RtdeConfig):
-            rtde = RtdeControllerEmulator(sim, link.vertical_rotvec, lockstep=not realtime).start()
+            rtde = RtdeControllerEmulator(sim, link.vertical_rotvec, lockstep=True).start()
             stack.callback(rtde.stop)
             link = replace(link, host="127.0.0.1", port=rtde.address[1], frequency_hz=1.0 / sim.period_s)
         else:
             link = replace(link, rate_hz=1.0 / sim.period_s)
             node = Ros2CellNode(sim, link).start()
             stack.callback(node.stop)
-        with open_robot(replace(cell, robot=link, ft=ft), simulated_time=not realtime,
+        with open_robot(replace(cell, robot=link), simulated_time=True,
                         before_connect=before_connect) as robot:
-            robot.dry_run_cell = sim  # type: ignore[attr-defined]  # the simulator's truth, for the report
+            robot.dry_run_truth = lambda: _truth(cell, sim.tcp_in_tube_mm(),  # type: ignore[attr-defined]
+                                                 sim.peak_true_force_n)
             yield robot
+
+
+def _truth(cell: CellFile, tcp_mm: Any, peak_n: float) -> dict[str, Any]:
+    x, y, z = (float(v) for v in tcp_mm)
+    return {"dry_run_truly_inserted": bool(z < -0.5 * cell.insertion.insert_depth_mm
+                                            and math.hypot(x, y) < cell.tube.inner_radius_mm),
+            "peak_true_force_n": float(peak_n)}
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def served_cell_toml(cell: CellFile) -> tuple[CellFile, str]:
+    """The cell with its link and box on free loopback ports, and the cell file for the peers."""
+    from pegtube.config_schema import to_mapping, to_toml
+    from pegtube.robots.kuka_rsi import RsiConfig
+    from pegtube.sim.cell import CONTROL_PERIOD_S
+
+    assert cell.ft is not None
+    link: Any = cell.robot
+    if isinstance(link, RsiConfig):
+        link = replace(link, bind_host="127.0.0.1", bind_port=_free_port(socket.SOCK_DGRAM),
+                       controller_host=None, period_s=CONTROL_PERIOD_S)
+    else:  # the simulated cell's cycle
+        link = replace(link, host="127.0.0.1", port=_free_port(socket.SOCK_STREAM),
+                       frequency_hz=1.0 / CONTROL_PERIOD_S)
+    ft = replace(cell.ft, host="127.0.0.1", port=_free_port(socket.SOCK_DGRAM),
+                 http_port=_free_port(socket.SOCK_STREAM))
+    t = cell.tube
+    parts: dict[str, Any] = {"peg_radius_mm": cell.peg.radius_mm, "inner_radius_mm": t.inner_radius_mm,
+                             "tube_height_mm": t.height_mm, "chamfer_mm": t.chamfer_mm,
+                             "chamfer_angle_deg": t.chamfer_angle_deg}
+    if t.outer_radius_mm is None or math.isinf(t.outer_radius_mm):
+        parts["plate"] = True
+    else:
+        parts["outer_radius_mm"] = t.outer_radius_mm
+    tables = {"robot": {"kind": cell.kind, **to_mapping(link, changed_only=True)}, "parts": parts,
+              "search": {"surface_z_mm": 0.0, "insert_depth_mm": cell.insertion.insert_depth_mm},
+              "ft": to_mapping(ft, changed_only=True)}
+    return replace(cell, robot=link, ft=ft), to_toml(tables)
+
+
+@contextlib.contextmanager
+def _served(cell: CellFile, offset_mm: tuple[float, float], seed: int,
+            peer_rt_priority: int) -> Iterator[Robot]:
+    """The dry run with the peers in ``python -m pegtube.sim.serve`` (see the module's doc)."""
+    from pegtube.robots.cellfile import open_robot
+
+    served, toml = served_cell_toml(cell)
+    truth: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="pegtube-dry-run-") as tmp:
+        path, report = Path(tmp, "cell.toml"), Path(tmp, "peer.json")
+        path.write_text(toml)
+        cmd = [sys.executable, "-m", "pegtube.sim.serve", "--config", str(path), "--wait-start",
+               "--report", str(report), "--seed", str(seed), "--offset", str(offset_mm[0]),
+               str(offset_mm[1]), "--rt-priority", str(peer_rt_priority), "--max-seconds", "600"]
+        peer = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        try:
+            _await_ready(peer, time.monotonic() + 60.0)
+
+            def rsi_on(robot: Any) -> None:  # RSI_ON: the controller starts sending to the bound link
+                assert peer.stdin is not None
+                peer.stdin.write("start\n")
+                peer.stdin.flush()
+
+            with open_robot(served, before_connect=rsi_on) as robot:
+                robot.dry_run_truth = lambda: truth  # type: ignore[attr-defined]
+                yield robot
+        finally:
+            if peer.poll() is None:
+                peer.terminate()
+            try:
+                _, err = peer.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                peer.kill()
+                _, err = peer.communicate(timeout=5)
+            if report.exists():
+                rep = json.loads(report.read_text())
+                truth.update(_truth(cell, rep["tcp_in_tube_mm"], rep["peak_true_force_n"]))
+                if rep.get("error"):
+                    truth["dry_run_controller_error"] = rep["error"]
+            elif err.strip():
+                truth["dry_run_controller_error"] = err.strip().splitlines()[-1]
+
+
+def _await_ready(peer: subprocess.Popen[str], deadline: float) -> None:
+    assert peer.stdout is not None
+    while time.monotonic() < deadline:
+        line = peer.stdout.readline()
+        if not line:
+            err = peer.stderr.read() if peer.stderr is not None else ""
+            raise PegtubeError("the dry run's simulated controller did not start: "
+                               + (err.strip().splitlines() or ["(no message)"])[-1])
+        if "ready" in line:
+            return
+    peer.kill()
+    raise PegtubeError("the dry run's simulated controller was not ready within 60 s")

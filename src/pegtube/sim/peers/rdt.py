@@ -15,6 +15,7 @@ own reading of the protocol; the ATI client used against it is pynetft, which pe
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 import time
@@ -186,9 +187,7 @@ class RdtSensorEmulator:
         k = 0  # records due so far
         while not self._stop.is_set():
             now = time.perf_counter()
-            # the simulated cell's samples are due every physics step (1 ms): 0.5 ms is close enough
-            wait = 5e-4 if self.blocks is not None else max(1e-4, min(5e-4, t0 + k * period - now))
-            self._sock.settimeout(wait)
+            self._sock.settimeout(max(1e-4, min(5e-4, t0 + k * period - now)))
             try:
                 data, addr = self._sock.recvfrom(64)
                 self._command(data, addr, now - t0)
@@ -197,15 +196,14 @@ class RdtSensorEmulator:
             except OSError:
                 return
             now = time.perf_counter()
-            if self.blocks is not None:  # the simulated cell's physics steps, each sent once
-                for row in self.blocks.due(now):
-                    self._send(self.load(now - t0, row))
-                continue
             due = int((now - t0) / period) + 1
             if due - k > MAX_BACKLOG_S * self.rate_hz:
                 k = due - int(MAX_BACKLOG_S * self.rate_hz)
             while k < due:
-                self._send(self.load(k * period))
+                if self.blocks is not None:  # the simulated cell, sampled at the record's time
+                    self._send(self.load(k * period, self.blocks.sample(t0 + k * period)))
+                else:
+                    self._send(self.load(k * period))
                 k += 1
 
     def _send(self, w: np.ndarray) -> None:
@@ -242,43 +240,42 @@ class RdtSensorEmulator:
 
 
 class SimBlockSource:
-    """The simulated cell's wrench at the sensor, every physics step sent once, in time.
+    """The simulated cell's wrench at the sensor, sampled on the box's clock.
 
     The cell computes a cycle of physics steps at once (run it with :class:`pegtube.sim.Paced`,
-    which then waits out the period); the steps are played back over that period on the wall
-    clock, late ones sent at once, so the sensor stream has the physics rate and no lag.
+    which then waits out the period, or behind a controller's peer on its own clock). The box
+    samples on its own clock, as a real one does: at wall time ``t`` it reports the step of the
+    newest cycle that is due by then (one step per physics step after the cycle was computed), so
+    the stream keeps the box's rate whatever the cell's timing, and the loop, reading at the end
+    of a cycle, reads that cycle's last steps. Once the cycle's steps are used up (the next cycle
+    is late) the last step is held for a cycle, and after that the load the arm settles to on its
+    set-point: the cycle's mean. Not the last step for ever: a set-point step makes the arm's servo
+    ring at the cycle rate (+-1.7 N while turning at 20 deg/s), and its last step, repeated while a
+    busy host held the loop up, read as a steady 1.5 N contact in free air.
+
+    (Once, every step was sent exactly once, played back over the cycle as the box's thread found
+    it: its last steps were due just as the loop read, a thread held up by a millisecond made the
+    loop read the cycle before, and the same seeded episode ended inserted, jammed or at 60 N.)
     """
 
     def __init__(self, cell: Any) -> None:
         self.cell = cell
         self._cycle = -1
-        self._block = np.zeros((12, 6))
-        self._t0 = 0.0
-        self._sent = 0
-        self._next_idle = 0.0
+        self._block = np.zeros((1, 6))
+        self._mean = np.zeros(6)
+        self._t0 = -math.inf
 
-    def due(self, now: float) -> list[np.ndarray]:
-        """The samples due by ``now`` (perf_counter seconds) that were not sent yet."""
+    def sample(self, t: float) -> np.ndarray:
+        """The cell's wrench at the sensor at ``t`` (perf_counter seconds, not before the last call's)."""
         k, block = self.cell.sensor_block()
-        out: list[np.ndarray] = []
-        if k != self._cycle:
-            out += [np.asarray(r, float) for r in self._block[self._sent:]]  # what is left of the last
-            self._cycle, self._block, self._t0, self._sent = k, block, now, 0
-        n = max(1, self._block.shape[0])
-        dt = self.cell.period_s / n
-        upto = min(self._block.shape[0], int((now - self._t0) / dt) + 1)
-        out += [np.asarray(r, float) for r in self._block[self._sent:upto]]
-        self._sent = max(self._sent, upto)
-        if not out and now - self._t0 > self.cell.period_s:
-            # the cell is not stepping (before the first cycle, or between episodes): the gauges
-            # keep reading the last load, at the physics rate, on the box's clock
-            if now - self._next_idle > MAX_BACKLOG_S:
-                self._next_idle = now
-            last = np.asarray(self._block[-1] if self._block.shape[0] else np.zeros(6), float)
-            while self._next_idle <= now:
-                out.append(last)
-                self._next_idle += dt
-        return out
+        if k != self._cycle and len(block):
+            self._cycle, self._block, self._t0 = k, np.asarray(block, float), time.perf_counter()
+            self._mean = self._block.mean(axis=0)
+        n = self._block.shape[0]
+        i = max(0, int((t - self._t0) * n / self.cell.period_s))
+        if i < n:
+            return self._block[i]
+        return self._block[-1] if i < 2 * n else self._mean
 
 
 def sim_source(cell: Any) -> SimBlockSource:
