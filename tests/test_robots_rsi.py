@@ -26,7 +26,8 @@ from pegtube.sim import CellConfig, SimCell
 from pegtube.sim.peers import RsiControllerEmulator
 
 # one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("realtime")
+# the controller's emulator is a thread of this process: at the priority a KRC's real-time OS gives
+pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime")]
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 VERTICAL = (0.0, 180.0, 0.0)  # a tool pointing down, as on a real flange

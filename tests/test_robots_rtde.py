@@ -168,6 +168,11 @@ def test_cb3_refuses_500_hz_and_a_silent_server_times_out():
 
 def _hostile_server(script):
     """A server that answers the handshake via ``script(conn, reader)`` in a thread."""
+    from pegtube.control.warmup import prepare_process
+
+    # the link warms the process up once, at its first connect (seconds on a busy host: 16 s once
+    # beside two CPU hogs); the tests' deadlines are the link's
+    prepare_process()
     srv = socket.socket()
     srv.bind(("127.0.0.1", 0))
     srv.listen(1)

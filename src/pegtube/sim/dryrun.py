@@ -153,10 +153,11 @@ def _served(cell: CellFile, offset_mm: tuple[float, float], seed: int,
         cmd = [sys.executable, "-m", "pegtube.sim.serve", "--config", str(path), "--wait-start",
                "--report", str(report), "--seed", str(seed), "--offset", str(offset_mm[0]),
                str(offset_mm[1]), "--rt-priority", str(peer_rt_priority), "--max-seconds", "600"]
-        peer = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+        out, err = Path(tmp, "peer.out"), Path(tmp, "peer.err")
+        with open(out, "w") as fo, open(err, "w") as fe:  # files: a full pipe would stall the peer
+            peer = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=fo, stderr=fe, text=True)
         try:
-            _await_ready(peer, time.monotonic() + 60.0)
+            _await_ready(peer, out, err, time.monotonic() + 60.0)
 
             def rsi_on(robot: Any) -> None:  # RSI_ON: the controller starts sending to the bound link
                 assert peer.stdin is not None
@@ -170,28 +171,28 @@ def _served(cell: CellFile, offset_mm: tuple[float, float], seed: int,
             if peer.poll() is None:
                 peer.terminate()
             try:
-                _, err = peer.communicate(timeout=10)
+                peer.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 peer.kill()
-                _, err = peer.communicate(timeout=5)
+                peer.wait(timeout=5)
+            if peer.stdin is not None:
+                peer.stdin.close()
             if report.exists():
                 rep = json.loads(report.read_text())
                 truth.update(_truth(cell, rep["tcp_in_tube_mm"], rep["peak_true_force_n"]))
                 if rep.get("error"):
                     truth["dry_run_controller_error"] = rep["error"]
-            elif err.strip():
-                truth["dry_run_controller_error"] = err.strip().splitlines()[-1]
+            elif err.read_text().strip():
+                truth["dry_run_controller_error"] = err.read_text().strip().splitlines()[-1]
 
 
-def _await_ready(peer: subprocess.Popen[str], deadline: float) -> None:
-    assert peer.stdout is not None
+def _await_ready(peer: subprocess.Popen[str], out: Path, err: Path, deadline: float) -> None:
     while time.monotonic() < deadline:
-        line = peer.stdout.readline()
-        if not line:
-            err = peer.stderr.read() if peer.stderr is not None else ""
-            raise PegtubeError("the dry run's simulated controller did not start: "
-                               + (err.strip().splitlines() or ["(no message)"])[-1])
-        if "ready" in line:
+        if "ready" in out.read_text():
             return
+        if peer.poll() is not None:
+            lines = err.read_text().strip().splitlines() or ["(no message)"]
+            raise PegtubeError(f"the dry run's simulated controller did not start: {lines[-1]}")
+        time.sleep(0.02)
     peer.kill()
     raise PegtubeError("the dry run's simulated controller was not ready within 60 s")
