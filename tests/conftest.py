@@ -16,7 +16,9 @@ def realtime_harness():
     the cell is the robot's physics. Beside a busy host (CI, two CPU hogs) their threads at normal
     priority were held up for tens of milliseconds, which a real box never is. Back to normal after."""
     from pegtube.control.realtime import set_realtime_priority
+    from pegtube.control.warmup import prepare_process
 
+    prepare_process()  # the off-loop worker starts now, at normal priority, not inheriting this one
     before = os.sched_getscheduler(0), os.sched_getparam(0)
     set_realtime_priority(40, reset_on_fork=False)
     yield

@@ -50,6 +50,11 @@ def test_every_episode_result_carries_the_loops_figures():
     loop = res.loop
     assert res.success and loop["cycles"] == len(res.trace["time_s"])  # one command per recorded cycle
     assert loop["period_s"] == 0.012 and loop["max_gap_s"] >= loop["median_gap_s"] > 0.0
+    # the fake's clock waits for each command: the summary must not read as a real-time figure
+    assert loop["clock_waits"] and "not a real-time figure" in LoopStats(**loop).describe()
+    wall = SlowWallClock()
+    res = InsertionController(wall, PEG, TUBE, InsertionConfig(surface_z_mm=0.0, max_search_time_s=0.5)).run()
+    assert not res.loop["clock_waits"] and "not a real-time" not in LoopStats(**res.loop).describe()
 
 
 class SlowWallClock:

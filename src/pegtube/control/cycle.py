@@ -136,7 +136,7 @@ class Cycle:
     def end_episode(self) -> None:
         """Close the last phase and record how the loop kept time."""
         self.end_phase()
-        self.res.loop = self.timer.stop().to_dict()
+        self.res.loop = {**self.timer.stop().to_dict(), "clock_waits": waits_for_controller(self.robot)}
 
     def robot_time(self) -> float:
         """The robot's clock [s]; nan if it cannot be read or is not finite."""

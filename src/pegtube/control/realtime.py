@@ -103,6 +103,8 @@ class LoopStats:
         gc_max_s: the longest garbage-collector pause during the episode [s].
         gc_collections: how many collections ran.
         worst_gap_phase, worst_work_phase: the phase of the longest gap, of the longest work.
+        clock_waits: the robot's clock waited for the loop (a simulated cell): the gaps are the
+            computer's time per cycle, not a real-time figure, and the summary says so.
     """
 
     period_s: float
@@ -117,6 +119,7 @@ class LoopStats:
     gc_collections: int = 0
     worst_gap_phase: str = ""
     worst_work_phase: str = ""
+    clock_waits: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -131,7 +134,9 @@ class LoopStats:
                 f"({self.max_gap_s / self.period_s:.2f} periods of {ms * self.period_s:.1f} ms), "
                 f"{self.late_cycles} over {LATE_PERIODS:g} periods (longest in {self.worst_gap_phase}); "
                 f"own work per cycle p99 {ms * self.p99_work_s:.2f} ms, max {ms * self.max_work_s:.1f} ms "
-                f"(in {self.worst_work_phase}); longest GC pause {ms * self.gc_max_s:.1f} ms")
+                f"(in {self.worst_work_phase}); longest GC pause {ms * self.gc_max_s:.1f} ms"
+                + ("; the robot's clock waited for each command (a simulated cell): the computer's time "
+                   "per cycle, not a real-time figure" if self.clock_waits else ""))
 
 
 class LoopTimer:
