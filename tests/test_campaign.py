@@ -50,11 +50,22 @@ def test_tiny_campaign_locally_then_report(tmp_path):
     rep = cli("report", str(out), "--html", str(html), "--out", str(tmp_path / "fig"))
     assert rep.returncode == 0, rep.stderr
     assert "| depth | 2 | 100.0 %" in rep.stdout
+    # what the rows were made with: recorded at the start, shown in the report
+    import mujoco
+
+    from pegtube._machine import cpu_model
+    from pegtube.campaign.store import read_environments
+
+    (env,) = read_environments(out)
+    assert env["started"] == "start" and env["mujoco"] == mujoco.__version__ and env["cpu"] == cpu_model()
+    assert f"| {mujoco.__version__} |" in rep.stdout.split("## Environment")[1]
+    assert "<h2>environment</h2><table>" in html.read_text()
     assert html.read_text().count("data:image/png;base64") == 3
     assert (tmp_path / "fig" / "success_vs_offset.png").stat().st_size > 10_000
     # an existing results file is never overwritten by accident
     again = cli("campaign", "--out", str(out), *TINY)
     assert again.returncode == 2 and "--resume" in again.stderr
+    assert len(read_environments(out)) == 1  # a refused start records nothing
     assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
 
 
@@ -95,6 +106,9 @@ def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
     assert after[: len(done_before)] == done_before  # what was saved stays as it was
     with open(out, newline="") as fh:
         assert len(list(csv.reader(fh))) == 7
+    from pegtube.campaign.store import read_environments
+
+    assert [e["started"] for e in read_environments(out)] == ["start", "resume"]
 
 
 def test_replaying_a_trial_gives_the_same_result(tmp_path):

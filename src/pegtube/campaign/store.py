@@ -6,7 +6,11 @@ kill mid-write is dropped (and truncated away) on resume. Beside the CSV:
 * ``<name>.campaign.json`` holds the spec, so that a resume cannot silently mix two campaigns
   (a resume without it is refused);
 * ``<name>.lock`` is held (``filelock``) by the one campaign writing the file: a second one,
-  resuming or starting, is refused instead of duplicating every trial.
+  resuming or starting, is refused instead of duplicating every trial;
+* ``<name>.environment.jsonl`` gets one line per start and per resume: what the rows after it
+  were made with (pegtube and its commit, Python, numpy, numba, MuJoCo, Dask, the CPU; the
+  process that ran the campaign, not a Dask worker's). A stored row that replays differently
+  elsewhere can be traced to a version or a CPU.
 
 Every row is validated when read: its key (trial, strategy, fault), the booleans and the numbers.
 A bad row or a second row of the same key is not used, and :attr:`ResultStore.problems` says which
@@ -47,6 +51,28 @@ def spec_path(results: Path) -> Path:
 
 def lock_path(results: Path) -> Path:
     return results.with_name(results.name + ".lock")
+
+
+def environment_path(results: Path) -> Path:
+    return results.with_name(results.name + ".environment.jsonl")
+
+
+def read_environments(results: str | Path) -> list[dict[str, Any]]:
+    """The environments recorded beside a results file, oldest first ([] if none: an older file)."""
+    p = environment_path(Path(results))
+    try:
+        lines = p.read_text().splitlines() if p.exists() else []
+    except OSError:
+        return []
+    out = []
+    for line in lines:
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue  # a line cut short by a kill
+        if isinstance(rec, dict):
+            out.append(rec)
+    return out
 
 
 def _fmt(col: str, v: Any) -> str:
@@ -152,7 +178,9 @@ class ResultStore:
         self.check(spec, resume)
         if resume:
             self._drop_partial_tail()
-            return {row_key(r) for r in self.rows()}
+            done = {row_key(r) for r in self.rows()}
+            self._record_environment("resume")
+            return done
         sp = spec_path(self.path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -169,7 +197,18 @@ class ResultStore:
                 if p.exists() and p.stat().st_size <= len(",".join(COLUMNS)) + 2:
                     p.unlink()
             raise _os_error(self.path, exc, "create") from None
+        self._record_environment("start")
         return set()
+
+    def _record_environment(self, how: str) -> None:
+        from pegtube._machine import environment
+
+        line = json.dumps({"started": how, **environment()}) + "\n"
+        try:
+            with open(environment_path(self.path), "a") as fh:
+                fh.write(line)
+        except OSError as exc:
+            raise _os_error(environment_path(self.path), exc, "write") from None
 
     def append(self, row: dict[str, Any]) -> None:
         """Write one row and force it to disk (a one-line error if the disk refuses)."""

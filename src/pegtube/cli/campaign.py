@@ -162,7 +162,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     if store.problems:
         sys.stderr.write(f"pegtube: warning: {len(store.problems)} line(s) of {args.results} not used "
                          f"({store.problems[0]}{'; ...' if len(store.problems) > 1 else ''})\n")
+    from pegtube.campaign.store import read_environments
+
     md = write_report(rows, args.out, args.html, spec=spec, problems=store.problems,
-                      source=str(args.results))
+                      source=str(args.results), environments=read_environments(args.results))
     print(md)
     return 0

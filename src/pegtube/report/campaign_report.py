@@ -247,16 +247,35 @@ def parameters_table(spec: Any | None, n_rows: int) -> str:
     return "\n".join(lines)
 
 
+ENVIRONMENT_COLUMNS = ("date_utc", "started", "pegtube", "git_commit", "python", "numpy", "numba",
+                       "mujoco", "dask", "cpu")
+
+
+def environment_table(environments: list[dict[str, Any]]) -> str:
+    """What the rows were made with, one line per start or resume, as a Markdown table."""
+    if not environments:
+        return "not recorded (a results file from before pegtube recorded it)"
+    lines = ["| " + " | ".join(ENVIRONMENT_COLUMNS) + " |", "|" + "---|" * len(ENVIRONMENT_COLUMNS)]
+    for e in environments:
+        cells = [str(e.get(k, "")) for k in ENVIRONMENT_COLUMNS]
+        cells[3] = cells[3][:12] + ("+dirty" if cells[3].endswith("+dirty") else "")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
                  html_path: str | Path | None = None, title: str = "pegtube campaign report",
-                 spec: Any | None = None, problems: list[str] | None = None, source: str = "") -> str:
+                 spec: Any | None = None, problems: list[str] | None = None, source: str = "",
+                 environments: list[dict[str, Any]] | None = None) -> str:
     """Write figures (PNG in ``out_dir``) and/or a self-contained HTML report; returns Markdown.
 
-    ``spec`` (the stored CampaignSpec) and ``problems`` (the lines the reader skipped) are part of
-    the report: a report on a file with skipped rows says so at the top.
+    ``spec`` (the stored CampaignSpec), ``problems`` (the lines the reader skipped) and
+    ``environments`` (what the rows were made with) are part of the report: a report on a file
+    with skipped rows says so at the top.
     """
     md = markdown(rows)
     params = parameters_table(spec, len(rows))
+    env = environment_table(environments or [])
     warn = ""
     if problems:
         shown = problems[:20]
@@ -264,7 +283,7 @@ def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
         warn = (f"**{len(problems)} line(s) of the results file were not used:**\n\n"
                 + "\n".join(f"* {p}" for p in shown) + more + "\n\n")
     full_md = (f"# {title}\n\n{('source: ' + source + chr(10) + chr(10)) if source else ''}{warn}"
-               f"{md}\n\n## Parameters\n\n{params}\n")
+               f"{md}\n\n## Parameters\n\n{params}\n\n## Environment\n\n{env}\n")
     figs = figures(rows)
     pngs: dict[str, bytes] = {}
     for name, fig in figs.items():
@@ -293,6 +312,8 @@ def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
             body.append(f'<h2>{html.escape(name.replace("_", " "))}</h2><img src="data:image/png;base64,'
                         f'{base64.b64encode(data).decode()}"/>')
         body.append("<h2>parameters</h2>" + _md_tables_to_html(params))
+        body.append("<h2>environment</h2>" + (_md_tables_to_html(env) if env.startswith("|")
+                                               else f"<p>{html.escape(env)}</p>"))
         atomic_write_text(html_path, "<!doctype html><html><head><meta charset='utf-8'><title>"
                           f"{html.escape(title)}</title><style>body{{font-family:sans-serif;margin:2em}}"
                           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
