@@ -31,3 +31,24 @@ def test_help_shows_real_defaults_only():
     out = " ".join(out.split())  # argparse wraps to the terminal width
     assert "(default: None)" not in out and "(default: False)" not in out
     assert "(default: 0.5)" in out and "(default: exact)" in out
+
+
+def test_version_is_printed():
+    import pegtube
+
+    out = subprocess.run([sys.executable, "-m", "pegtube.cli", "--version"], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == f"pegtube {pegtube.__version__}"
+
+
+@pytest.mark.parametrize("name", ["kuka-rsi.toml", "ur-rtde-ft.toml"])
+def test_the_example_cell_files_load_and_round_trip(name):
+    """The shipped examples are valid cell files (their dry runs are the documented first step)."""
+    from pathlib import Path
+
+    from pegtube.robots.cellfile import load_cell
+
+    path = Path(__file__).resolve().parents[1] / "examples" / name
+    cell = load_cell(path)
+    assert cell.kind == name.split(".")[0].removesuffix("-ft") and (cell.ft is not None) == ("-ft" in name)
+    assert cell.peg.radius_mm == 9.42 and cell.insertion.tilt_deg == 7.5
