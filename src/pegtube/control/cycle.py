@@ -55,6 +55,7 @@ from pegtube.control.safety import (
 from pegtube.errors import PegtubeError
 
 T = TypeVar("T")
+R = TypeVar("R")
 #: a motion primitive: yields set-points, receives the checked reading of each, returns T
 Motion = Generator[ToolPose, Reading, T]
 
@@ -163,29 +164,11 @@ class Cycle:
     # --- running motions ------------------------------------------------------------------------------
     def run(self, motion: Motion[T]) -> T:
         """Drive a primitive: step each set-point it yields, send it the reading; its result."""
-        try:
-            target = next(motion)
-        except StopIteration as done:
-            return done.value
-        while True:
-            reading = self.step(target)
-            try:
-                target = motion.send(reading)
-            except StopIteration as done:
-                return done.value
+        return _drive(motion, self.step)
 
     def run_basic(self, motion: Generator[ToolPose, ToolPose, T]) -> T:
         """Drive a primitive on :meth:`step_basic` (the retract): it receives the measured pose."""
-        try:
-            target = next(motion)
-        except StopIteration as done:
-            return done.value
-        while True:
-            pose = self.step_basic(target)
-            try:
-                target = motion.send(pose)
-            except StopIteration as done:
-                return done.value
+        return _drive(motion, self.step_basic)
 
     # --- one cycle ------------------------------------------------------------------------------------
     def step(self, target: ToolPose) -> Reading:
@@ -327,3 +310,17 @@ class Cycle:
 #: a sensor that need not show noise (``require_sensor_noise = false``: a noiseless simulated one)
 #: arms the frozen-sensor check only if its tare spread exceeds this [N]: below it is arithmetic
 FROZEN_ARM_NOISE_N = 1e-4
+
+
+def _drive(motion: Generator[ToolPose, R, T], step: Callable[[ToolPose], R]) -> T:
+    """Step each set-point ``motion`` yields, send it what ``step`` returns; its result."""
+    try:
+        target = next(motion)
+    except StopIteration as done:
+        return done.value
+    while True:
+        answer = step(target)
+        try:
+            target = motion.send(answer)
+        except StopIteration as done:
+            return done.value

@@ -19,10 +19,7 @@ import contextlib
 import json
 import math
 import socket
-import subprocess
-import sys
 import tempfile
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -144,55 +141,22 @@ def _served(cell: CellFile, offset_mm: tuple[float, float], seed: int,
             peer_rt_priority: int) -> Iterator[Robot]:
     """The dry run with the peers in ``python -m pegtube.sim.serve`` (see the module's doc)."""
     from pegtube.robots.cellfile import open_robot
+    from pegtube.sim.serve import served_peer
 
     served, toml = served_cell_toml(cell)
     truth: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="pegtube-dry-run-") as tmp:
-        path, report = Path(tmp, "cell.toml"), Path(tmp, "peer.json")
+        path = Path(tmp, "cell.toml")
         path.write_text(toml)
-        cmd = [sys.executable, "-m", "pegtube.sim.serve", "--config", str(path), "--wait-start",
-               "--report", str(report), "--seed", str(seed), "--offset", str(offset_mm[0]),
-               str(offset_mm[1]), "--rt-priority", str(peer_rt_priority), "--max-seconds", "600"]
-        out, err = Path(tmp, "peer.out"), Path(tmp, "peer.err")
-        with open(out, "w") as fo, open(err, "w") as fe:  # files: a full pipe would stall the peer
-            peer = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=fo, stderr=fe, text=True)
-        try:
-            _await_ready(peer, out, err, time.monotonic() + 60.0)
-
-            def rsi_on(robot: Any) -> None:  # RSI_ON: the controller starts sending to the bound link
-                assert peer.stdin is not None
-                peer.stdin.write("start\n")
-                peer.stdin.flush()
-
-            with open_robot(served, before_connect=rsi_on) as robot:
+        with served_peer(path, tmp, seed=seed, offset_mm=offset_mm, rt_priority=peer_rt_priority,
+                         max_seconds=600.0) as peer:
+            with open_robot(served, before_connect=lambda _robot: peer.switch_on()) as robot:
                 robot.dry_run_truth = lambda: truth  # type: ignore[attr-defined]
                 yield robot
-        finally:
-            if peer.poll() is None:
-                peer.terminate()
-            try:
-                peer.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                peer.kill()
-                peer.wait(timeout=5)
-            if peer.stdin is not None:
-                peer.stdin.close()
-            if report.exists():
-                rep = json.loads(report.read_text())
-                truth.update(_truth(cell, rep["tcp_in_tube_mm"], rep["peak_true_force_n"]))
-                if rep.get("error"):
-                    truth["dry_run_controller_error"] = rep["error"]
-            elif err.read_text().strip():
-                truth["dry_run_controller_error"] = err.read_text().strip().splitlines()[-1]
-
-
-def _await_ready(peer: subprocess.Popen[str], out: Path, err: Path, deadline: float) -> None:
-    while time.monotonic() < deadline:
-        if "ready" in out.read_text():
-            return
-        if peer.poll() is not None:
-            lines = err.read_text().strip().splitlines() or ["(no message)"]
-            raise PegtubeError(f"the dry run's simulated controller did not start: {lines[-1]}")
-        time.sleep(0.02)
-    peer.kill()
-    raise PegtubeError("the dry run's simulated controller was not ready within 60 s")
+        if peer.report.exists():  # written as the peer stopped
+            rep = json.loads(peer.report.read_text())
+            truth.update(_truth(cell, rep["tcp_in_tube_mm"], rep["peak_true_force_n"]))
+            if rep.get("error"):
+                truth["dry_run_controller_error"] = rep["error"]
+        elif (err := Path(tmp, "peer.err").read_text().strip()):
+            truth["dry_run_controller_error"] = err.splitlines()[-1]

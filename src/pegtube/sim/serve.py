@@ -18,12 +18,15 @@ force at the sensor and where the peg really is.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import signal
+import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -145,6 +148,62 @@ def main(argv: list[str] | None = None) -> int:
         if a.report:
             Path(a.report).write_text(json.dumps(report, indent=1))
     return 1 if report.get("error") else 0
+
+
+class ServedPeer:
+    """A running ``python -m pegtube.sim.serve --wait-start`` (see :func:`served_peer`)."""
+
+    def __init__(self, proc: subprocess.Popen[str], report: Path) -> None:
+        self.proc, self.report = proc, report
+
+    def switch_on(self) -> None:
+        """RSI_ON: the KRC starts sending (the other links ignore it)."""
+        assert self.proc.stdin is not None
+        self.proc.stdin.write("start\n")
+        self.proc.stdin.flush()
+
+
+@contextlib.contextmanager
+def served_peer(cell_toml: str | Path, workdir: str | Path, *, seed: int = 0,
+                offset_mm: tuple[float, float] = (-7.53, -7.2), rt_priority: int = 0,
+                max_seconds: float = 300.0, env: dict[str, str] | None = None,
+                ready_within_s: float = 60.0) -> Iterator[ServedPeer]:
+    """The cell file's controller, served in a process of its own, ready; stopped on exit (its
+    report, ``workdir/peer.json``, is then written). Its output goes to files in ``workdir``: a
+    pipe nobody reads would stall it once full.
+
+    Raises:
+        PegtubeError: it ended, or was not ready in time, before saying it was ready.
+    """
+    from pegtube.errors import PegtubeError
+
+    wd = Path(workdir)
+    report, out, err = wd / "peer.json", wd / "peer.out", wd / "peer.err"
+    cmd = [sys.executable, "-m", "pegtube.sim.serve", "--config", str(cell_toml), "--wait-start",
+           "--report", str(report), "--max-seconds", str(max_seconds), "--seed", str(seed),
+           "--offset", str(offset_mm[0]), str(offset_mm[1]), "--rt-priority", str(rt_priority)]
+    with open(out, "w") as fo, open(err, "w") as fe:
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=fo, stderr=fe, text=True, env=env)
+    try:
+        deadline = time.monotonic() + ready_within_s
+        while "ready" not in out.read_text():
+            if proc.poll() is not None:
+                lines = err.read_text().strip().splitlines() or ["(no message)"]
+                raise PegtubeError(f"the simulated controller did not start: {lines[-1]}")
+            if time.monotonic() > deadline:
+                raise PegtubeError(f"the simulated controller was not ready within {ready_within_s:g} s")
+            time.sleep(0.02)
+        yield ServedPeer(proc, report)
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+        if proc.stdin is not None:
+            proc.stdin.close()
 
 
 if __name__ == "__main__":

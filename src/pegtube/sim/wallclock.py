@@ -39,18 +39,6 @@ def cpu_hogs(n: int) -> Iterator[list[subprocess.Popen[bytes]]]:
             p.wait(timeout=5)
 
 
-def _wait_line(proc: subprocess.Popen[str], needle: str, deadline: float, what: str) -> str:
-    """Read ``proc``'s stdout until a line containing ``needle``."""
-    assert proc.stdout is not None
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"{what} ended before saying {needle!r} (exit {proc.poll()})")
-        if needle in line:
-            return line
-    raise RuntimeError(f"{what} did not say {needle!r} in time")
-
-
 def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = False,
                   offset_mm: tuple[float, float] = (-7.53, -7.2), seed: int = 0,
                   peer_rt_priority: int = 0, rt_priority: int | None = None,
@@ -70,48 +58,30 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
         ``{"insert": episode result (dict), "peer": controller report, "stdout", "stderr" and
         "returncode": pegtube's}``.
     """
+    from pegtube.sim.serve import served_peer
+
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        report = Path(tmp, "peer.json")
         base_env = {**os.environ, **(env or {})}
-        peer_cmd = [sys.executable, "-m", "pegtube.sim.serve", "--config", str(cell_toml), "--wait-start",
-                    "--report", str(report), "--max-seconds", str(timeout_s), "--seed", str(seed),
-                    "--offset", str(offset_mm[0]), str(offset_mm[1])]
-        if peer_rt_priority:
-            peer_cmd += ["--rt-priority", str(peer_rt_priority)]
         ins_env = dict(base_env)
         if cold_cache:
             ins_env["NUMBA_CACHE_DIR"] = str(Path(tmp, "numba-cache"))
         res, out, err = Path(tmp, "insert.json"), Path(tmp, "insert.out"), Path(tmp, "insert.err")
         deadline = time.monotonic() + timeout_s
-        with cpu_hogs(hogs):
-            peer = subprocess.Popen(peer_cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                                    env=base_env)
-            try:
-                _wait_line(peer, "ready", deadline, "the controller")
-                with open(out, "w") as fo, open(err, "w") as fe:
-                    prio = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
-                    ins = subprocess.Popen([sys.executable, "-m", "pegtube.cli", "insert", "--config",
-                                            str(cell_toml), "--save", str(res), *prio], stdout=fo,
-                                           stderr=fe, env=ins_env)
-                    while "connecting to the" not in out.read_text():  # bound and listening
-                        if ins.poll() is not None or time.monotonic() > deadline:
-                            break
-                        time.sleep(0.02)
-                    assert peer.stdin is not None
-                    peer.stdin.write("start\n")  # RSI_ON (the other links ignore it)
-                    peer.stdin.flush()
-                    ins.wait(timeout=max(1.0, deadline - time.monotonic()))
-            finally:
-                if peer.poll() is None:
-                    peer.terminate()
-                try:
-                    peer.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    peer.kill()
-                    peer.wait(timeout=5)
-                for stream in (peer.stdin, peer.stdout):
-                    if stream is not None:
-                        stream.close()
+        with cpu_hogs(hogs), served_peer(cell_toml, tmp, seed=seed, offset_mm=offset_mm,
+                                         rt_priority=peer_rt_priority, max_seconds=timeout_s,
+                                         env=base_env, ready_within_s=timeout_s) as peer:
+            with open(out, "w") as fo, open(err, "w") as fe:
+                prio = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
+                ins = subprocess.Popen([sys.executable, "-m", "pegtube.cli", "insert", "--config",
+                                        str(cell_toml), "--save", str(res), *prio], stdout=fo,
+                                       stderr=fe, env=ins_env)
+                while "connecting to the" not in out.read_text():  # bound and listening
+                    if ins.poll() is not None or time.monotonic() > deadline:
+                        break
+                    time.sleep(0.02)
+                peer.switch_on()
+                ins.wait(timeout=max(1.0, deadline - time.monotonic()))
+        report = peer.report
         return {"insert": json.loads(res.read_text()) if res.exists() else {},
                 "peer": json.loads(report.read_text()) if report.exists() else {},
                 "stdout": out.read_text(), "stderr": err.read_text(), "returncode": ins.returncode}
