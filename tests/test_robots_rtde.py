@@ -38,6 +38,13 @@ from pegtube.sim.peers import RtdeControllerEmulator
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 PEERS = Path(__file__).parent / "peers"
 
+#: a test against the emulator on its own clock, which stands in for a controller with a CPU of its
+#: own: on the real-time worker (one such test at a time) and at real-time priority. Beside the other
+#: worker's wall-clock episode on CI, the emulator's thread at normal priority streamed every
+#: 10.2 ms for 8 ms requested, and the link refused it at connect.
+wall_clock = pytest.mark.usefixtures("realtime_harness")
+one_at_a_time = pytest.mark.xdist_group("realtime")
+
 
 def test_rotvec_round_trip_including_half_turns():
     rng = np.random.default_rng(1)
@@ -75,6 +82,8 @@ def test_ur_rtde_reads_exactly_what_the_peer_sent_in_any_variable_order(order):
     assert ts == sorted(ts) and len(set(ts)) > 5  # a live stream, not one repeated package
 
 
+@wall_clock
+@one_at_a_time
 def test_peer_streams_on_its_own_clock_at_the_requested_frequency():
     peer = RtdeControllerEmulator(ScriptedRobot(0.002)).start()
     s = socket.create_connection(peer.address, timeout=2)
@@ -114,6 +123,8 @@ def _cfg(peer, **kw):
 LOOSE = GuardLimits(track_tol_mm=1e4, workspace_mm=1e4, max_step_mm=1e3, max_speed_mm_s=1e4)
 
 
+@wall_clock
+@one_at_a_time
 def test_full_episode_through_rtde():
     cell, peer = _episode_peer()
     try:
@@ -129,6 +140,8 @@ def test_full_episode_through_rtde():
     assert math.hypot(final[0], final[1]) < TUBE.inner_radius_mm - PEG.radius_mm + 0.05
 
 
+@wall_clock
+@one_at_a_time
 def test_the_adapter_reads_the_newest_package_when_its_loop_is_slow():
     robot = ScriptedRobot(period_s=0.008)
     peer = RtdeControllerEmulator(robot, vertical_rotvec=(0, 0, 0)).start()
@@ -249,6 +262,8 @@ def test_broken_data_packages_are_errors_never_numbers(payload, needle):
         srv.close()
 
 
+@wall_clock
+@one_at_a_time
 def test_controller_messages_are_surfaced_and_an_error_stops_the_link():
     _, peer = _episode_peer()
     try:
@@ -266,6 +281,8 @@ def test_controller_messages_are_surfaced_and_an_error_stops_the_link():
         peer.stop()
 
 
+@wall_clock
+@one_at_a_time
 def test_the_script_watchdog_stops_the_arm_and_the_adapter_notices():
     robot = ScriptedRobot(period_s=0.008)
     peer = RtdeControllerEmulator(robot, vertical_rotvec=(0, 0, 0), watchdog_s=0.1).start()
