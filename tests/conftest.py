@@ -26,3 +26,16 @@ def realtime_harness():
         os.sched_setscheduler(0, *before)
     except OSError:
         pass
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The wall-clock episodes' loop figures at the end of every run (CI's log included), so the
+    real-time claims in docs/realtime.md can be checked against each host the suite ran on. The
+    tests record them with ``record_property("loop", ...)``; xdist carries them over."""
+    reports = terminalreporter.stats.get("passed", []) + terminalreporter.stats.get("failed", [])
+    lines = [value for rep in reports if rep.when == "call"
+             for name, value in rep.user_properties if name == "loop"]
+    if lines:
+        terminalreporter.section("control loops against controllers on their own clock")
+        for line in sorted(lines):
+            terminalreporter.line(line)

@@ -1,6 +1,7 @@
 """The loop's timing, the off-loop worker and the warm-up, without a robot on its own clock."""
 
 import math
+import os
 import subprocess
 import sys
 import time
@@ -137,3 +138,35 @@ print("MISSING", missing, rep.worker_ready)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert "MISSING [] True" in out.stdout, out.stdout
+
+
+def test_a_thread_that_feeds_the_loop_runs_at_the_loops_priority():
+    """The off-loop worker's reader, started before the loop has its priority, takes the
+    interpreter lock to hand over answers: at normal priority it could hold the lock while a CPU
+    hog runs and the loop waits. It follows the loop's priority; other threads keep theirs."""
+    code = """
+import os, threading
+from pegtube.control import offloop
+from pegtube.control.realtime import set_realtime_priority
+worker = offloop.worker()
+reader = next(t for t in threading.enumerate() if t.name == "pegtube-offloop")
+stop = threading.Event()
+other = threading.Thread(target=stop.wait)
+other.start()
+said = set_realtime_priority(7)
+print(said)
+for tid in (reader.native_id, other.native_id):
+    print(os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK, os.sched_getparam(tid).sched_priority)
+print(os.sched_getscheduler(worker._proc.pid))
+stop.set()
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    said, reader, other, worker = out.stdout.strip().splitlines()
+    if "refused" in said:  # no privilege: nothing was lifted, nothing pretends to be
+        assert reader.split()[0] == str(os.SCHED_OTHER)
+        return
+    assert said == "real-time priority 7 (SCHED_FIFO)"
+    assert reader.split() == [str(os.SCHED_FIFO), "7"]
+    assert other.split() == [str(os.SCHED_OTHER), "0"]  # not a feeder: left as it was
+    assert int(worker) & ~os.SCHED_RESET_ON_FORK == os.SCHED_OTHER  # the worker's numbers stay normal

@@ -5,7 +5,7 @@ cell behind the link's real protocol, on the wall clock: a KRC counting late RSI
 its Timeout, a UR servo script with its watchdog, a ROS 2 driver publishing on its timer), with two
 CPU-bound processes running beside both on this 2-core machine. Every peer in the other tests waits
 for pegtube; these do not, so they show what a late loop costs: no command may come more than two
-periods after the one before (ROS 2: rarely, and never three), and no controller may break off.
+periods after the one before, and no controller may break off.
 """
 
 import os
@@ -29,8 +29,6 @@ outer_radius_mm = 12.65
 tilt_deg = 7.5
 surface_z_mm = 0.0
 """
-#: the longest gap between commands a ROS 2 link may leave (see the test)
-ROS2_MAX_GAP_PERIODS = 3.0
 ROBOT = {
     "kuka-rsi": '[robot]\nkind = "kuka-rsi"\nbind_host = "127.0.0.1"\nbind_port = {port}\n',
     "ur-rtde": ('[robot]\nkind = "ur-rtde"\nhost = "127.0.0.1"\nport = {port}\n'
@@ -41,7 +39,8 @@ ROBOT = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("link", list(ROBOT))
-def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(link, tmp_path):
+def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(link, tmp_path,
+                                                                                record_property):
     cell = tmp_path / "cell.toml"
     cell.write_text(ROBOT[link].format(port=49500 + os.getpid() % 400) + PARTS)
     env = {"ROS_DOMAIN_ID": str(100 + os.getpid() % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
@@ -54,18 +53,15 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
     ins, peer = r["insert"], r["peer"]
     assert ins, r["stderr"]
     loop = ins["loop"]
+    periods = loop["max_gap_s"] / loop["period_s"]
+    record_property("loop", f"{link}: {loop['cycles']} commands of {1e3 * loop['period_s']:.1f} ms, "
+                            f"gap max {periods:.2f} periods (in {loop['worst_gap_phase']}), "
+                            f"{loop['late_cycles']} over {LATE_PERIODS:g}; "
+                            f"own work max {1e3 * loop['max_work_s']:.1f} ms")
     assert ins["success"] and ins["evidence"]["proven"], ins["outcome"]
     assert peer["truly_inserted"] and peer["error"] is None, peer
-    if link == "ros2":
-        # the driver's timer, DDS and rclpy's executor all hand a message over before the loop has
-        # it: on the CI host 4 of 1413 gaps were over two periods (the longest 2.4). A ROS 2 driver
-        # holds the last command meanwhile and breaks nothing off; the links whose controllers do
-        # (RSI, the UR's watchdog) must keep two periods
-        assert loop["late_cycles"] <= 0.01 * loop["cycles"], loop
-        assert loop["max_gap_s"] <= ROS2_MAX_GAP_PERIODS * loop["period_s"], loop
-    else:
-        assert loop["late_cycles"] == 0, loop  # no gap over two periods
-        assert loop["max_gap_s"] <= LATE_PERIODS * loop["period_s"], loop
+    assert loop["late_cycles"] == 0, loop  # no gap over two periods
+    assert loop["max_gap_s"] <= LATE_PERIODS * loop["period_s"], loop
     if link == "kuka-rsi":
         assert not peer["broke_off"] and peer["late"] < 100, peer
     if link == "ur-rtde":

@@ -30,6 +30,8 @@ from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
+from pegtube.control.realtime import feeds_the_loop
+
 #: how long :func:`prestart` waits for the worker to load its kernels by default [s] (an empty
 #: numba cache compiles them: 5-7 s on 2 cores)
 READY_TIMEOUT_S = 60.0
@@ -46,7 +48,9 @@ class Worker:
         self._lock = threading.Lock()
         self.ready = threading.Event()
         self.answered = 0
-        threading.Thread(target=self._read, name="pegtube-offloop", daemon=True).start()
+        reader = threading.Thread(target=self._read, name="pegtube-offloop", daemon=True)
+        reader.start()
+        feeds_the_loop(reader)  # it takes the interpreter lock to hand over each answer
         atexit.register(self.close)
 
     @property

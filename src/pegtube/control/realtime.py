@@ -19,7 +19,9 @@ import contextlib
 import gc
 import math
 import os
+import threading
 import time
+import weakref
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -30,6 +32,9 @@ import numpy as np
 LATE_PERIODS = 2.0
 #: the control loop's default SCHED_FIFO priority (ros2_control's controller manager asks for 50)
 DEFAULT_RT_PRIORITY = 50
+
+#: threads that hand the control loop its data (see :func:`feeds_the_loop`)
+_FEEDERS: weakref.WeakSet[threading.Thread] = weakref.WeakSet()
 
 
 def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
@@ -51,7 +56,36 @@ def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
     except (AttributeError, OSError) as exc:
         return (f"real-time priority {priority} refused ({exc}); running at normal priority: late cycles "
                 "are likelier on a busy PC (see docs/realtime.md)")
+    for thread in list(_FEEDERS):
+        _lift(thread)
     return f"real-time priority {priority} (SCHED_FIFO)"
+
+
+def feeds_the_loop(thread: threading.Thread) -> None:
+    """Give a started thread that hands the control loop its data the loop's priority, now if the
+    caller is real-time, and whenever :func:`set_realtime_priority` runs later.
+
+    The off-loop worker's reader thread is started before the loop has its priority. The
+    interpreter lock knows no priorities: when that thread holds it and a CPU-bound process
+    preempts it, the loop at SCHED_FIFO waits for the lock until the thread runs again (a
+    priority inversion of a scheduler slice, 4-24 ms, the length of one or two 12 ms cycles).
+    """
+    _FEEDERS.add(thread)
+    _lift(thread)
+
+
+def _lift(thread: threading.Thread) -> None:
+    """The calling thread's scheduling policy and priority (without reset-on-fork) to ``thread``."""
+    tid = thread.native_id
+    if tid is None or not thread.is_alive():
+        return
+    try:
+        policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+        if policy not in (os.SCHED_FIFO, os.SCHED_RR):
+            return
+        os.sched_setscheduler(tid, policy, os.sched_getparam(0))
+    except (AttributeError, OSError):
+        pass  # not Linux, the thread has ended, or the kernel refuses: it stays as it was
 
 
 @contextlib.contextmanager

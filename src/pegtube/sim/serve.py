@@ -72,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     from pegtube.control.realtime import set_realtime_priority
 
     prio = set_realtime_priority(a.rt_priority, reset_on_fork=False)  # its threads are the controller
+    # its threads (the clock, the executor, the protocol's) hand the interpreter lock on within
+    # 0.5 ms, not Python's 5 ms: a controller's parts do not wait for each other for a cycle
+    sys.setswitchinterval(0.0005)
     sim = SimCell(cell.peg, cell.tube, (a.offset[0], a.offset[1], a.start_z), seed=a.seed)
     peer: Any = None
     emulator: Any = None

@@ -6,9 +6,9 @@ It publishes what a driver with a Cartesian controller publishes (the TCP pose a
 publishes the state at once, stamped with the cell's clock, so that an episode through ROS 2 is the
 same episode as the simulator driven directly; before the first target it repeats the initial
 state (same stamp) so that subscribers can connect. Without ``lockstep`` it steps on its own clock,
-as a real driver does: a thread that keeps the period to a fraction of a millisecond (an rclpy
-timer fires when the executor gets to it, milliseconds late), while the executor takes the
-targets.
+as a real driver does: a thread that keeps the period (an rclpy timer fires when the executor
+gets to it, milliseconds late), while the executor takes the targets. Run at real-time priority
+(``python -m pegtube.sim.serve --rt-priority``) its sleep ends within a fraction of a millisecond.
 
 Run alone (a separate process, as a driver would be)::
 
@@ -116,11 +116,10 @@ class Ros2CellNode:
         nxt = time.perf_counter() + period
         try:
             while not self._stop.is_set() and self._ctx.ok():
-                now = time.perf_counter()
-                if now < nxt - 0.002:
-                    time.sleep(nxt - 0.002 - now)
-                while time.perf_counter() < nxt:
-                    pass
+                # a sleep, not a spin: a thread spinning in Python holds the interpreter lock, and
+                # the executor's thread, which takes the targets, waited for it in 5 ms slices: the
+                # state then went out up to 9 ms late (1.6-2.4 periods between two of them)
+                time.sleep(max(0.0, nxt - time.perf_counter()))
                 self._step()
                 nxt = max(nxt + period, time.perf_counter() - 0.5 * period)
         except Exception as exc:  # the cell refused: the adapter sees the pose stop coming
