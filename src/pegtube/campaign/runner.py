@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 from collections.abc import Callable
@@ -138,12 +137,8 @@ def replay(results: str | Path, trial: int, strategy: str,
 
 
 def same_result(a: dict[str, Any], b: dict[str, Any]) -> bool:
-    """Whether two rows describe the same episode (wall time aside)."""
-    for k in ("success", "outcome", "searches"):
-        if a[k] != b[k]:
-            return False
-    for k in ("robot_time_s", "peak_force_n", "path_length_mm", "hole_direction_deg"):
-        x, y = float(a[k]), float(b[k])
-        if not ((math.isnan(x) and math.isnan(y)) or abs(x - y) <= 1e-9 * max(1.0, abs(x))):
-            return False
-    return True
+    """Whether two rows describe the same episode: every field within its tolerance
+    (:mod:`pegtube.campaign.compare`; wall time aside)."""
+    from pegtube.campaign.compare import compare_rows
+
+    return not compare_rows(a, b)

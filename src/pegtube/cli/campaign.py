@@ -126,20 +126,39 @@ def _radii(args: argparse.Namespace, base: dict[str, Any]) -> None:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from pegtube.campaign import replay, same_result
+    from pegtube._machine import environment
+    from pegtube.campaign import replay
+    from pegtube.campaign.compare import compare_rows, identical, version_differences
+    from pegtube.campaign.store import read_environments
 
     new, old = replay(args.results, args.trial, args.strategy, args.fault)
     keys = ("success", "outcome", "robot_time_s", "peak_force_n", "hole_direction_deg",
             "true_hole_direction_deg", "searches")
+    diffs = compare_rows(new, old) if old is not None else []
+    versions = version_differences(read_environments(args.results), environment())
     if args.json:
-        print(json.dumps({"replayed": new, "stored": old}, default=str))
+        print(json.dumps({"replayed": new, "stored": old, "differences": [d.describe() for d in diffs],
+                          "versions": versions}, default=str))
     else:
         def fmt(v: Any) -> str:
             return f"{v:.6g}" if isinstance(v, float) else str(v)
 
         for k in keys:
             print(f"{k:24s} replayed {fmt(new[k]):28s} stored {fmt(old[k]) if old else '-'}")
-    if old is not None and not same_result(new, old):
+        if old is None:
+            print("the results file has no row of this trial: nothing to compare")
+        elif not diffs:
+            print("identical to the stored row" if identical(new, old) else
+                  "the same as the stored row within the tolerances (a microsecond, a millinewton, "
+                  "a nanometre; pegtube.campaign.compare)")
+        else:
+            print(f"{len(diffs)} field(s) differ from the stored row:")
+            for d in diffs:
+                print(f"  {d.describe()}")
+        if old is not None and not identical(new, old):
+            for line in versions:
+                print(f"  versions: {line}")
+    if diffs:
         sys.stderr.write("pegtube: replay differs from the stored result\n")
         return 1
     return 0
