@@ -82,15 +82,15 @@ def main() -> None:
                         if link == "kuka-rsi":
                             saw = (f"{peer.get('late', '?')} late answers (answer delay max "
                                    f"{1e3 * peer.get('answer_delay_max_s', 0):.1f} ms), broke off: "
-                                   f"{peer.get('broke_off')}; its own sends late > 3 ms: "
-                                   f"{peer.get('send_late')}, worst "
-                                   f"{1e3 * peer.get('worst_send_late_s', 0):.1f} ms")
+                                   f"{peer.get('broke_off')}")
                         elif link == "ur-rtde":
                             gap = 1e3 * peer.get("max_input_gap_s", float("nan"))
                             stops = peer.get("watchdog_stops")
                             saw = f"longest set-point gap {gap:.0f} ms, watchdog stops {stops}"
                         else:
                             saw = "(a driver publishes regardless)"
+                        saw += (f"; its own sends late > 3 ms: {peer.get('send_late')}, worst "
+                                f"{1e3 * peer.get('worst_send_late_s', 0):.1f} ms")
                         ok = "inserted" if ins.get("success") else (ins.get("fault") or "failed")
                         print(f"{link:9s} {hogs:4d} {'cold' if cold else 'warm':5s}  {ok:9s} "
                               f"{1e3 * loop['max_gap_s']:5.1f} {1e3 * loop['p99_gap_s']:5.1f} ms "

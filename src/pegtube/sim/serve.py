@@ -138,10 +138,11 @@ def main(argv: list[str] | None = None) -> int:
                                    and math.hypot(x, y) < cell.tube.inner_radius_mm),
             "tcp_in_tube_mm": [float(v) for v in (x, y, z)],
         })
+        if peer is not None:
+            report.update(peer.clock.report())  # how late the controller itself was, and why
         if cell.kind == "kuka-rsi" and peer is not None:
             d = np.asarray(peer.answer_delays_s) if peer.answer_delays_s else np.zeros(1)
             report.update({"packets": peer.packets, "late": peer.delay, "broke_off": peer.error is not None,
-                           "send_late": peer.send_late, "worst_send_late_s": peer.worst_send_late_s,
                            "answer_delay_max_s": float(d.max()),
                            "answer_delay_p99_s": float(np.percentile(d, 99))})
         elif cell.kind == "ur-rtde" and peer is not None:

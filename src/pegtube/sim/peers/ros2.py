@@ -34,6 +34,7 @@ from pegtube.robots.ros2 import (
     tcp_rotation,
     tool_pose_from_msg,
 )
+from pegtube.sim.peers._clock import OwnClock
 
 #: the cell's clock starts here on the wire (a stamp of 0 reads as "never set" to some tools)
 STAMP_EPOCH_S = 1000.0
@@ -86,6 +87,7 @@ class Ros2CellNode:
         self._frozen: Any = None
         self._idle = self.node.create_timer(0.05, self._publish_state) if lockstep else None
         self._lock = threading.Lock()  # the cell is stepped by the clock and commanded by the executor
+        self.clock = OwnClock(float(backend.period_s))  # its own late states and physics steps
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._clock: threading.Thread | None = None
@@ -105,10 +107,14 @@ class Ros2CellNode:
             self.error = exc
             self._stop.set()
 
-    def _step(self) -> None:
+    def _step(self) -> float:
+        """One period of the cell, then its state published; the physics' time [s]."""
         with self._lock:
+            t_step = time.perf_counter()
             self.backend.cycle()
+            step_s = self.clock.stepped(time.perf_counter() - t_step)
             self._publish_state()
+        return step_s
 
     def _run_clock(self) -> None:
         """The driver's own clock: one step every period, whatever the subscribers do."""
@@ -120,7 +126,8 @@ class Ros2CellNode:
                 # the executor's thread, which takes the targets, waited for it in 5 ms slices: the
                 # state then went out up to 9 ms late (1.6-2.4 periods between two of them)
                 time.sleep(max(0.0, nxt - time.perf_counter()))
-                self._step()
+                step_s = self._step()
+                self.clock.sent(nxt, time.perf_counter(), step_s)
                 nxt = max(nxt + period, time.perf_counter() - 0.5 * period)
         except Exception as exc:  # the cell refused: the adapter sees the pose stop coming
             self.error = exc

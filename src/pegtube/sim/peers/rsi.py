@@ -35,6 +35,7 @@ import numpy as np
 
 from pegtube.control.robot import Robot, ToolPose, rot_from_tool, tool_from_rot
 from pegtube.robots.kuka_rsi import RsiConfig, RsiError, abc_from_rot, parse_sen, rot_from_abc, wrap180
+from pegtube.sim.peers._clock import OwnClock
 
 
 class RsiControllerEmulator:
@@ -74,8 +75,7 @@ class RsiControllerEmulator:
         self.period_s = period_s or backend.period_s
         self.paced_packets = paced_packets
         self.timeout_packets, self.answer_window = timeout_packets, answer_window
-        self.send_late = 0  # realtime: packets this emulator itself sent late (its host was busy)
-        self.worst_send_late_s = 0.0
+        self.clock = OwnClock(self.period_s)  # realtime: its own late sends and physics steps
         self.answer_delays_s: list[float] = []  # realtime: from each send to its valid answer
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("127.0.0.1", 0))
@@ -165,10 +165,7 @@ class RsiControllerEmulator:
                     while time.perf_counter() < next_t:  # a KRC's clock does not wait for a wake-up
                         pass
                     sent = time.perf_counter()
-                    late_by = sent - next_t
-                    if late_by > 0.25 * self.period_s:
-                        self.send_late += 1
-                        self.worst_send_late_s = max(self.worst_send_late_s, late_by)
+                    self.clock.sent(next_t, sent)
                 self._sock.sendto(self._packet(), self.target)
                 self.packets += 1
                 if self.realtime:
@@ -195,7 +192,9 @@ class RsiControllerEmulator:
                 self._apply(korr)
                 if self.stopped_by_sensor:
                     return
+                t_step = time.perf_counter()
                 self.backend.cycle()
+                self.clock.stepped(time.perf_counter() - t_step)
                 self._ipoc += self._ipoc_step
                 if self.realtime:
                     # a fixed clock; a send this emulator itself missed is not made up in a burst

@@ -46,6 +46,7 @@ from pegtube.robots.ur_rtde import (
     split_names,
     text_message,
 )
+from pegtube.sim.peers._clock import OwnClock
 from pegtube.units import m_from_mm, mm_from_m
 
 _IN_TYPES = {**{f"input_double_register_{i}": "DOUBLE" for i in range(48)},
@@ -98,6 +99,7 @@ class RtdeControllerEmulator:
         self._last_counter_change = 0.0
         self._held: set[str] = set()
         self.max_input_gap_s = 0.0  # the longest time between two set-points while servoing
+        self.clock = OwnClock(1.0 / 125.0)  # its own late packages and physics steps (when paced)
         self._last_input = math.nan
 
     # --- lifecycle --------------------------------------------------------------------------
@@ -219,6 +221,7 @@ class RtdeControllerEmulator:
                                                   f"{self.max_hz:g})", 2, "RTDE"))
                     if ok:
                         out_names, out_fmt, period = names, data_format(types), 1.0 / freq
+                        self.clock = OwnClock(period)
                     conn.sendall(pack(t, bytes([1 if ok else 0]) + ",".join(types).encode()))
                 elif t == SETUP_INPUTS:
                     names = split_names(body)
@@ -255,9 +258,12 @@ class RtdeControllerEmulator:
             if not due:
                 continue
             got_input = False
+            due_t = next_t
             next_t = max(next_t + period, time.perf_counter() - period)
             self._script_tick()
+            t_step = time.perf_counter()
             self.backend.cycle()
+            step_s = self.clock.stepped(time.perf_counter() - t_step)
             vals: list[Any] = []
             for n in out_names:
                 v = self._value(n)
@@ -266,5 +272,7 @@ class RtdeControllerEmulator:
             if self.corrupt is not None:
                 data = self.corrupt(data)
             conn.sendall(pack(DATA_PACKAGE, data))
+            if paced:
+                self.clock.sent(due_t, time.perf_counter(), step_s)
             self.packages += 1
         self._held.clear()
