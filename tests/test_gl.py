@@ -66,3 +66,7 @@ def test_no_rendering_skips_the_video_and_writes_everything_else(tmp_path):
     assert len(warn) == 1 and warn[0].startswith("pegtube: no video: cannot render offscreen"), proc.stderr
     rec = json.loads(proc.stdout)
     assert rec["success"] and "no video" in rec["extra"]["video_skipped"]
+    from importlib.metadata import version
+
+    env = json.loads(out["json"].read_text())["environment"]  # what the saved episode was made with
+    assert env["mujoco"] == version("mujoco") and env["numpy"] == version("numpy") and env["cpu"]

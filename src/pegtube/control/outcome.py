@@ -113,10 +113,12 @@ class EpisodeResult:
         return _clean(d)
 
     def save(self, path: str | Path) -> Path:
-        """Write as JSON (atomically)."""
+        """Write as JSON (atomically), with what it was made with (``environment``: pegtube and
+        its git commit, Python, numpy, scipy, numba, MuJoCo, Dask, the CPU, the date)."""
         from pegtube._io import atomic_write_text
+        from pegtube._machine import environment
 
-        return atomic_write_text(path, json.dumps(self.to_dict()))
+        return atomic_write_text(path, json.dumps({**self.to_dict(), "environment": environment()}))
 
 
 def _clean(obj: Any) -> Any:
