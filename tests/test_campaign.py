@@ -168,3 +168,11 @@ def test_a_search_table_sets_the_procedure_of_every_trial(tmp_path):
         proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
         assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
+
+
+def test_campaign_help_names_every_strategy():
+    from pegtube.control.strategies import STRATEGIES
+
+    out = cli("campaign", "--help", timeout=60)
+    line = " ".join(out.stdout.split())  # argparse wraps the help
+    assert out.returncode == 0 and f"any of {' '.join(STRATEGIES)}" in line

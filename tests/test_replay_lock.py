@@ -56,6 +56,9 @@ def test_fields_compare_within_physical_tolerances_and_name_what_differs():
     assert "differs by 0.002, tolerance 0.001" in diffs["peak_force_n"].describe()
     assert diffs["outcome"].describe() == "outcome: stored 'inserted', replayed 'jammed'"
     assert compare_rows({**ROW, "true_hole_direction_deg": 10.0}, ROW)  # nan is a value: it must stay nan
+    plate = {**ROW, "outer_radius_mm": math.inf}
+    assert identical(dict(plate), plate)  # a plate's outer radius is inf, and equal to itself
+    assert compare_rows({**plate, "outer_radius_mm": 12.65}, plate)[0].field == "outer_radius_mm"
     assert TOLERANCES["robot_time_s"] == 1e-6 and TOLERANCES["peak_force_n"] == 1e-3
     assert TOLERANCES["path_length_mm"] == 1e-6
 

@@ -58,6 +58,8 @@ def _number(v: Any) -> float | None:
 
 
 def _equal_numbers(x: float, y: float, tol: float) -> bool:
+    if x == y:  # inf too (a plate's outer radius)
+        return True
     if math.isnan(x) or math.isnan(y):
         return math.isnan(x) and math.isnan(y)
     return abs(x - y) <= tol

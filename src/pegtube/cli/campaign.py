@@ -18,7 +18,7 @@ def register(sub: Any) -> None:
     cp.add_argument("--trials", type=nonneg_int, help="trials per strategy (default 50)")
     cp.add_argument("--seed", type=nonneg_int, help="campaign seed; trial i draws from [seed, i] (default 0)")
     cp.add_argument("--strategies", nargs="+", metavar="NAME",
-                    help="depth spiral force particle (default: all four)")
+                    help="any of depth spiral force particle adaptive (default: the first four)")
     cp.add_argument("--faults", nargs="+", metavar="CLASS",
                     help="fault classes to inject (default: none); see docs/safety.md")
     cp.add_argument("--peg-radius", type=finite, nargs="+", metavar="MM",
