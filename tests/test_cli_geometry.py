@@ -32,8 +32,9 @@ def test_profile_json_matches_api():
 
 def test_profile_csv_and_plot(tmp_path):
     csv, png = tmp_path / "p.csv", tmp_path / "p.png"
-    run("profile", *PARTS, "--tilt", "7.5", "--offset", "-7.53", "-7.2", "--csv", str(csv),
-        "--plot", str(png), "--overlay-paper", "--model", "exact")
+    out = run("profile", *PARTS, "--tilt", "7.5", "--offset", "-7.53", "-7.2", "--csv", str(csv),
+              "--plot", str(png), "--overlay-paper", "--model", "exact")
+    assert out.stdout.splitlines() == [f"written {csv}", f"written {png}"]  # says what it wrote
     lines = csv.read_text().splitlines()
     assert lines[0] == "alpha_deg,depth_mm,contact" and len(lines) == 721
     assert png.stat().st_size > 20_000 and png.read_bytes()[:4] == b"\x89PNG"
@@ -90,6 +91,7 @@ def test_locate_csv_json_and_plot(tmp_path):
     png = tmp_path / "l.png"
     out = run("locate", f, *PARTS, "--tilt", "7.5", "--json", "--plot", str(png))
     est = json.loads(out.stdout)
+    assert out.stderr.strip() == f"written {png}"  # stdout stays JSON
     assert est["success"] and est["method"] == "auto:fit"
     assert abs((est["hole_direction_deg"] - pt.hole_direction_deg(s.true_offset_mm) + 180) % 360 - 180) < 1
     assert png.stat().st_size > 20_000

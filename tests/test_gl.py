@@ -62,8 +62,11 @@ def test_no_rendering_skips_the_video_and_writes_everything_else(tmp_path):
     proc, out = run_simulate(tmp_path, "disable")
     assert proc.returncode == 0, proc.stderr
     assert not out["mp4"].exists() and out["png"].exists() and out["json"].exists()
-    warn = [line for line in proc.stderr.splitlines() if line.strip()]
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    warn = [line for line in lines if not line.startswith("written ")]
     assert len(warn) == 1 and warn[0].startswith("pegtube: no video: cannot render offscreen"), proc.stderr
+    # what it wrote, one line each, on stderr (stdout is the JSON); the video it could not make is not named
+    assert sorted(set(lines) - set(warn)) == sorted([f"written {out['json']}", f"written {out['png']}"])
     rec = json.loads(proc.stdout)
     assert rec["success"] and "no video" in rec["extra"]["video_skipped"]
     from importlib.metadata import version

@@ -133,6 +133,14 @@ def output_path(path: str | None, suffixes: tuple[str, ...], what: str) -> Path 
     return p
 
 
+def say_written(args: argparse.Namespace, *paths: Path | None) -> None:
+    """One line per file a command wrote ("written PATH"), on stderr when stdout is JSON."""
+    out = sys.stderr if getattr(args, "json", False) else sys.stdout
+    for p in paths:
+        if p is not None and p.exists():
+            print(f"written {p}", file=out)
+
+
 def progress_printer(label: str) -> Callable[[float], None]:
     """A one-line progress indicator on stderr (only on a terminal)."""
     if not sys.stderr.isatty():

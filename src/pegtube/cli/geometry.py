@@ -8,7 +8,7 @@ import math
 from typing import Any
 
 from pegtube._io import atomic_write_text
-from pegtube.cli._common import add_parts, finite, output_path, parts
+from pegtube.cli._common import add_parts, finite, output_path, parts, say_written
 from pegtube.errors import PegtubeError
 
 MIN_STEP_DEG = 0.01
@@ -77,6 +77,7 @@ def cmd_profile(args: argparse.Namespace) -> int:
         for rank, i in enumerate(p.minima()[:2]):
             print(f"  minimum {rank + 1}: alpha={p.alpha_deg[i]:.2f} deg  depth={p.depth_mm[i]:.4f} mm  "
                   f"({p.contact[i]})")
+    say_written(args, csv_path, plot_path)
     return 0
 
 

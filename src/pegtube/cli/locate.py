@@ -6,7 +6,7 @@ import argparse
 import json
 from typing import Any
 
-from pegtube.cli._common import add_parts, nonneg_int, output_path, parts
+from pegtube.cli._common import add_parts, nonneg_int, output_path, parts, say_written
 
 
 def register(sub: Any) -> None:
@@ -57,4 +57,5 @@ def cmd_locate(args: argparse.Namespace) -> int:
             print(f"notes          {est.reason}")
     else:
         print(f"no estimate: {est.reason}")
+    say_written(args, plot_path)
     return 0 if est else 1

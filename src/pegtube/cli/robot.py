@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from pegtube.cli._common import add_parts, finite, nonneg_int, output_path, port, positive
+from pegtube.cli._common import add_parts, finite, nonneg_int, output_path, port, positive, say_written
 from pegtube.errors import PegtubeError
 
 KINDS = ("kuka-rsi", "ur-rtde", "ros2")  # pegtube.robots.cellfile.ROBOT_KINDS, not imported to start fast
@@ -410,6 +410,7 @@ def cmd_insert(args: argparse.Namespace) -> int:
         if "dry_run_truly_inserted" in res.extra:
             really = "" if res.extra["dry_run_truly_inserted"] else "NOT "
             print(f"dry run truth      the peg is {really}in the simulated hole")
+    say_written(args, save, plot)
     return 0 if res.success else 1
 
 

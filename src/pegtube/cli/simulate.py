@@ -16,6 +16,7 @@ from pegtube.cli._common import (
     parts,
     progress_printer,
     require_mujoco,
+    say_written,
 )
 from pegtube.errors import PegtubeError
 
@@ -107,4 +108,5 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(episode_summary(res))
         if math.hypot(*args.offset) < 1e-9:
             print("note               the start is on the axis: the true hole direction is undefined")
+    say_written(args, save, plot, video)
     return 0 if res.success else 1
