@@ -153,15 +153,16 @@ def test_without_a_worker_process_a_real_time_robot_turns_the_whole_circle(monke
     def refuse(*a, **kw):
         raise OSError("no processes left")
 
-    offloop.worker.cache_clear()
     monkeypatch.setattr(subprocess, "Popen", refuse)
-    try:
-        robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))
-        robot.simulated_time = False  # the real-robot path
-        cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, rotation_stop="confident")
-        res = InsertionController(robot, PEG, TUBE, cfg).run()
-    finally:
-        offloop.worker.cache_clear()
+    assert offloop.worker.__wrapped__() is None  # a worker that cannot start is None, not an error
+    # this process's worker is set aside, not dropped: clearing the cache (as this test once did)
+    # left a later episode in this process to start a new worker from inside its loop, and an
+    # F/T episode run after it lost its samples for 104 ms (a sensor fault in an unrelated test)
+    monkeypatch.setattr(offloop, "worker", lambda: None)
+    robot = FakeRobot(PEG, TUBE, (-7.53, -7.2, 3.0))
+    robot.simulated_time = False  # the real-robot path
+    cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, rotation_stop="confident")
+    res = InsertionController(robot, PEG, TUBE, cfg).run()
     assert res.success and res.extra["rotation_arc_deg"] == 360.0 and res.extra["arc_fits"] == 0
 
 
