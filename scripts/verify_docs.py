@@ -18,9 +18,10 @@ import time
 from pathlib import Path
 
 from pegtube._machine import cpu_model, environment
-from pegtube.campaign import find_trial, run_trial
+from pegtube.campaign import load_spec, make_trials, run_trial
 from pegtube.campaign.compare import compare_rows, identical, version_differences
 from pegtube.campaign.store import ResultStore, read_environments, row_key, spec_path
+from pegtube.errors import PegtubeError
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
@@ -36,11 +37,14 @@ def verify(path: Path, k: int) -> tuple[list[str], list[str], list[str]]:
     """Per sampled row: 'identical', 'within' or 'different'; the lines describing differences;
     the version differences."""
     rows = ResultStore(path).rows()
+    trials = {t.key: t for t in make_trials(load_spec(path))}  # the spec read once, not per row
     kinds, notes = [], []
     for i in sample(len(rows), k):
         stored = rows[i]
         t0 = time.perf_counter()
-        new = run_trial(find_trial(path, *row_key(stored)))
+        if row_key(stored) not in trials:
+            raise PegtubeError(f"{path}: row {row_key(stored)} is not in the campaign's stored spec")
+        new = run_trial(trials[row_key(stored)])
         diffs = compare_rows(new, stored)
         kind = "identical" if identical(new, stored) else "within" if not diffs else "different"
         kinds.append(kind)

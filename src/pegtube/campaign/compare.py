@@ -49,8 +49,10 @@ class Difference:
 
 
 def _number(v: Any) -> float | None:
-    if isinstance(v, bool) or v is None or v == "":
-        return math.nan if v in (None, "") else None
+    if isinstance(v, bool):
+        return None
+    if v is None or v == "":
+        return math.nan
     try:
         return float(v)
     except (TypeError, ValueError):

@@ -135,6 +135,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     keys = ("success", "outcome", "robot_time_s", "peak_force_n", "hole_direction_deg",
             "true_hole_direction_deg", "searches")
     diffs = compare_rows(new, old) if old is not None else []
+    same_bits = old is not None and identical(new, old)
     versions = version_differences(read_environments(args.results), environment())
     if args.json:
         print(json.dumps({"replayed": new, "stored": old, "differences": [d.describe() for d in diffs],
@@ -148,14 +149,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
         if old is None:
             print("the results file has no row of this trial: nothing to compare")
         elif not diffs:
-            print("identical to the stored row" if identical(new, old) else
+            print("identical to the stored row" if same_bits else
                   "the same as the stored row within the tolerances (a microsecond, a millinewton, "
                   "a nanometre; pegtube.campaign.compare)")
         else:
             print(f"{len(diffs)} field(s) differ from the stored row:")
             for d in diffs:
                 print(f"  {d.describe()}")
-        if old is not None and not identical(new, old):
+        if old is not None and not same_bits:
             for line in versions:
                 print(f"  versions: {line}")
     if diffs:

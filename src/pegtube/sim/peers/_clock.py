@@ -9,6 +9,7 @@ figures: a gap over two periods that the controller's own late send explains is 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,8 +35,11 @@ class OwnClock:
             self.send_late += 1
             self.worst_send_late_s = max(self.worst_send_late_s, late)
 
-    def stepped(self, seconds: float) -> float:
-        """One cycle of physics took ``seconds`` (returned)."""
+    def cycle(self, backend: Any) -> float:
+        """Step ``backend`` one cycle of physics, timed; the seconds it took."""
+        t0 = time.perf_counter()
+        backend.cycle()
+        seconds = time.perf_counter() - t0
         self.max_step_s = max(self.max_step_s, seconds)
         return seconds
 

@@ -110,9 +110,7 @@ class Ros2CellNode:
     def _step(self) -> float:
         """One period of the cell, then its state published; the physics' time [s]."""
         with self._lock:
-            t_step = time.perf_counter()
-            self.backend.cycle()
-            step_s = self.clock.stepped(time.perf_counter() - t_step)
+            step_s = self.clock.cycle(self.backend)
             self._publish_state()
         return step_s
 

@@ -192,9 +192,7 @@ class RsiControllerEmulator:
                 self._apply(korr)
                 if self.stopped_by_sensor:
                     return
-                t_step = time.perf_counter()
-                self.backend.cycle()
-                self.clock.stepped(time.perf_counter() - t_step)
+                self.clock.cycle(self.backend)
                 self._ipoc += self._ipoc_step
                 if self.realtime:
                     # a fixed clock; a send this emulator itself missed is not made up in a burst

@@ -261,9 +261,7 @@ class RtdeControllerEmulator:
             due_t = next_t
             next_t = max(next_t + period, time.perf_counter() - period)
             self._script_tick()
-            t_step = time.perf_counter()
-            self.backend.cycle()
-            step_s = self.clock.stepped(time.perf_counter() - t_step)
+            step_s = self.clock.cycle(self.backend)
             vals: list[Any] = []
             for n in out_names:
                 v = self._value(n)
