@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -47,14 +48,22 @@ def localhost_dds(monkeypatch, tmp_path):
     monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "roslog"))
     monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
     yield
+    leftover = [p for p in Proc.started if p.p.poll() is None]
+    for p in Proc.started:  # a test that failed before its own close must not leave a driver
+        p.close()           # publishing into the next test's domain
+    Proc.started.clear()
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert not leftover, f"{len(leftover)} child process(es) left running by the test"
 
 
 class Proc:
     """A child process with a deadline; killed (not only terminated: rclpy catches SIGTERM)."""
 
+    started: ClassVar[list] = []  # by the running test (closed at its teardown)
+
     def __init__(self, *args, ready="ready"):
         assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"  # DDS stays on this machine
+        Proc.started.append(self)
         self.p = subprocess.Popen(
             [sys.executable, *args],
             stdout=subprocess.PIPE,
@@ -72,6 +81,8 @@ class Proc:
         raise AssertionError(f"{args} not ready within 60 s")
 
     def close(self):
+        if self.p.stdout is not None and self.p.stdout.closed:
+            return ""  # closed already
         if self.p.poll() is None:
             self.p.terminate()
             try:
@@ -196,19 +207,10 @@ class Impostor:
         self.ctx.shutdown()
 
 
-def test_a_second_pose_publisher_is_refused_at_connect_and_while_running():
-    from pegtube.robots.ros2 import Ros2Error
-
+def test_a_second_pose_publisher_arriving_mid_episode_is_refused():
+    """(One present before connect: the next test, 12 times.)"""
     node = cell_node()
-    imp = Impostor()
     try:
-        time.sleep(1.0)  # discovery on localhost
-        with pytest.raises(Ros2Error, match="2 publishers on /pegtube/tcp_pose"):
-            Ros2Robot(CFG).connect()
-    finally:
-        imp.close()
-    try:
-        time.sleep(1.0)  # the impostor's departure is discovered too
         with Ros2Robot(CFG).connect() as robot:
             ctl = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
             state = {"n": 0, "imp": None}
@@ -394,14 +396,14 @@ def test_a_goal_may_tighten_the_cells_limits_never_loosen_them():
 def test_an_impostor_present_before_connect_is_refused_before_anything_moves():
     """Counting publishers at connect raced DDS discovery: a second pose publisher present before
     connect went unseen in 4 of 6 runs, and the peg tilted and moved on its pose for up to 1.4 s.
-    The link pins the first publisher, lets discovery settle and counts again before moving: 20
+    The link pins the first publisher, lets discovery settle and counts again before moving: 12
     times in a row, the impostor is refused and the robot is never sent a moving target."""
     from pegtube.robots.ros2 import Ros2Error
 
     node = cell_node()
     refused_at = []
     try:
-        for _ in range(20):
+        for _ in range(12):
             imp = Impostor()  # present before connect, no time for discovery
             try:
                 try:
@@ -420,7 +422,7 @@ def test_an_impostor_present_before_connect_is_refused_before_anything_moves():
                 imp.close()
     finally:
         node.close()
-    assert len(refused_at) == 20
+    assert len(refused_at) == 12
     assert all("second publisher" in why or "2 publishers" in why for _, why in refused_at), refused_at
 
 

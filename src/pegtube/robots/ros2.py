@@ -282,6 +282,7 @@ class Ros2Robot:
         settle = time.monotonic() + cfg.discovery_settle_s  # every publisher discovered, or seen
         self._spin_until(lambda: time.monotonic() >= settle, settle + 1.0, "")
         self._check_graph()
+        self._raise_bad()  # a message from a second publisher seen while discovery settled
         first: Any = self._pose_msg
         self._t0 = stamp_s(first.header)
         self._last_stamp = self._t0
