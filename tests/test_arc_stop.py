@@ -143,6 +143,40 @@ def test_on_a_real_time_robot_the_arc_is_fitted_in_another_process_while_the_tur
     assert res.extra["rotation_arc_deg"] < 360.0 and res.estimate["method"] == "arc:fit"
 
 
+class WorkerKiller(WallClockFake):
+    """Kills the off-loop worker once the turn is under way (an OOM kill, a crash in a kernel)."""
+
+    killed = None
+
+    def cycle(self):
+        from pegtube.control import offloop
+
+        w = offloop.worker()
+        if self.killed is None and w is not None and self.read_pose().azimuth_deg > 60.0:
+            w._proc.kill()
+            w._proc.wait()
+            self.killed = w
+        super().cycle()
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_turn_is_replaced_and_the_episode_inserts():
+    """The localization after the turn goes to a new worker while the robot holds (not to a thread
+    of the loop's process), and the episode inserts with proof."""
+    import threading
+
+    from pegtube.control import offloop
+
+    robot = WorkerKiller(PEG, TUBE, (-7.53, -7.2, 3.0))
+    cfg = InsertionConfig(rotation_time_s=3.0, surface_z_mm=0.0, rotation_stop="confident")
+    res = InsertionController(robot, PEG, TUBE, cfg).run()
+    new = offloop.worker()
+    assert robot.killed is not None and new is not robot.killed and new is not None and new.alive
+    assert res.success and res.evidence.proven, res.outcome
+    assert new.answered >= 1
+    assert not any(t.name.startswith("pegtube-offloop-thread") for t in threading.enumerate())
+
+
 def test_without_a_worker_process_a_real_time_robot_turns_the_whole_circle(monkeypatch):
     """If the worker subprocess cannot be started, the turn is whole and the episode the paper's
     (the localization then runs in a thread)."""
@@ -154,7 +188,7 @@ def test_without_a_worker_process_a_real_time_robot_turns_the_whole_circle(monke
         raise OSError("no processes left")
 
     monkeypatch.setattr(subprocess, "Popen", refuse)
-    assert offloop.worker.__wrapped__() is None  # a worker that cannot start is None, not an error
+    assert offloop.start_worker() is None  # a worker that cannot start is None, not an error
     # this process's worker is set aside, not dropped: clearing the cache (as this test once did)
     # left a later episode in this process to start a new worker from inside its loop, and an
     # F/T episode run after it lost its samples for 104 ms (a sensor fault in an unrelated test)

@@ -170,3 +170,39 @@ stop.set()
     assert reader.split() == [str(os.SCHED_FIFO), "7"]
     assert other.split() == [str(os.SCHED_OTHER), "0"]  # not a feeder: left as it was
     assert int(worker) & ~os.SCHED_RESET_ON_FORK == os.SCHED_OTHER  # the worker's numbers stay normal
+
+
+def test_a_worker_that_died_is_replaced_off_the_loop_and_the_new_reader_follows_the_loop():
+    """A dead worker used to leave every later job to a thread of the loop's own process (numpy and
+    numba holding the interpreter lock: late cycles), for the rest of the process's life (an
+    action node serving goals for days). Now a job submitted after the death waits for a new
+    worker, started from a helper thread, whose reader runs at the loop's priority; and
+    ``prestart`` (before an episode connects) replaces a dead one and waits until it is ready."""
+    code = """
+import os, threading
+from pegtube.control import offloop
+from pegtube.control.realtime import set_realtime_priority
+w0 = offloop.worker()
+assert offloop.prestart()
+said = set_realtime_priority(7)
+w0._proc.kill(); w0._proc.wait()
+print(offloop.submit(pow, 2, 10).result(timeout=60))
+w1 = offloop.worker()
+print(w1 is not w0, w1.alive)
+print(said)
+readers = [t for t in threading.enumerate() if t.name == "pegtube-offloop" and t.is_alive()]
+print(len(readers), os.sched_getscheduler(readers[0].native_id) & ~os.SCHED_RESET_ON_FORK)
+print(any(t.name.startswith("pegtube-offloop-thread") for t in threading.enumerate()))
+w1._proc.kill(); w1._proc.wait()
+print(offloop.prestart(), offloop.worker() is not w1, offloop.worker().alive)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    answer, replaced, said, readers, threaded, again = out.stdout.strip().splitlines()
+    assert answer == "1024" and replaced == "True True"
+    assert threaded == "False"  # no job ran in a thread of this process
+    assert again == "True True True"
+    n, policy = readers.split()
+    assert n == "1"  # the dead worker's reader has ended
+    if "refused" not in said:
+        assert int(policy) == os.SCHED_FIFO

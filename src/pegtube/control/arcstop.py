@@ -87,7 +87,9 @@ class ArcStop:
         a, d = np.asarray(alpha_deg, float), np.asarray(depth_mm, float)
         if self.asynchronous:
             w = offloop.worker()
-            if w is None or not w.ready.is_set():  # still loading: this checkpoint is skipped
+            if w is not None and not w.alive:  # it died: a new one is started off the loop
+                offloop.replacement()
+            if w is None or not w.alive or not w.ready.is_set():  # loading: this checkpoint is skipped
                 return False
             self._pending, self._pending_deg = w.submit(self.fit, a, d), turned_deg
             return False

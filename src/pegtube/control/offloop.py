@@ -12,13 +12,17 @@ The worker is a plain subprocess with pickled jobs on its stdin and answers on i
 any script without a ``__main__`` guard. It loads every kernel an episode can use before it says
 it is ready (:func:`pegtube.control.warmup.warm_kernels`). If it cannot be started, the work runs
 in a thread of this process (late cycles are then likely, and measured).
+
+A worker that dies is replaced, never from inside the loop: :func:`prestart` (before an episode's
+link connects) starts a new one and waits for it; a job submitted mid-episode starts the new one
+from a helper thread and waits for it in the loop's ``hold_while`` (the robot holding, every check
+on: 0.3-1 s with the kernel cache warm) instead of running in a thread of the loop's process.
 """
 
 from __future__ import annotations
 
 import atexit
 import contextlib
-import functools
 import os
 import pickle
 import subprocess
@@ -27,7 +31,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, InvalidStateError, ThreadPoolExecutor
 from typing import Any
 
 from pegtube.control.realtime import feeds_the_loop
@@ -111,27 +115,64 @@ class Worker:
             self._proc.stdout.close()
 
 
-@functools.lru_cache(maxsize=1)
-def worker() -> Worker | None:
-    """The worker, started on first use; None if it cannot be started."""
+_state = threading.Lock()
+_current: Worker | None = None
+_tried = False
+_replacing: Future[Worker | None] | None = None
+_threads_pool: ThreadPoolExecutor | None = None
+
+
+def start_worker() -> Worker | None:
+    """A new worker process; None if it cannot be started."""
     try:
         return Worker()
     except OSError:
         return None
 
 
-@functools.lru_cache(maxsize=1)
+def worker() -> Worker | None:
+    """This process's worker, started on first use; None if it cannot be started. It may have died
+    since (``alive``): :func:`prestart` and :func:`submit` replace it."""
+    global _current, _tried
+    with _state:
+        if not _tried:
+            _tried = True
+            _current = start_worker()
+        return _current
+
+
 def _threads() -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="pegtube-offloop-thread")
+    global _threads_pool
+    with _state:
+        if _threads_pool is None:
+            _threads_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pegtube-offloop-thread")
+        return _threads_pool
+
+
+def _replace() -> Worker | None:
+    """Start a worker in place of a dead one (call outside the control loop)."""
+    global _current, _replacing
+    new = start_worker()
+    with _state:
+        if new is not None:
+            old, _current = _current, new
+            if old is not None:
+                atexit.unregister(old.close)
+                old.close()
+        _replacing = None
+    return new
 
 
 def prestart(wait_s: float | None = READY_TIMEOUT_S) -> bool:
-    """Start the worker now (before the link connects) and wait until it has loaded its kernels.
+    """Start the worker now (before the link connects), or a new one if it has died, and wait
+    until it has loaded its kernels.
 
     Returns whether it is ready (False: not within ``wait_s``, or it cannot be started; jobs then
     wait for it, or run in a thread).
     """
     w = worker()
+    if w is not None and not w.alive:
+        w = _replace()
     if w is None:
         return False
     if wait_s is None:
@@ -143,10 +184,62 @@ def prestart(wait_s: float | None = READY_TIMEOUT_S) -> bool:
     return True
 
 
+def _forward(src: Future[Any], dst: Future[Any]) -> None:
+    """``dst`` gets ``src``'s result or exception (unless it was cancelled meanwhile)."""
+    def done(f: Future[Any]) -> None:
+        with contextlib.suppress(InvalidStateError):
+            exc = f.exception()
+            if exc is not None:
+                dst.set_exception(exc)
+            else:
+                dst.set_result(f.result())
+    src.add_done_callback(done)
+
+
+def _run_into(fut: Future[Any], fn: Callable[[], Any]) -> None:
+    try:
+        fut.set_result(fn())
+    except BaseException as exc:
+        fut.set_exception(exc)
+
+
+def replacement() -> Future[Worker | None]:
+    """The worker being started in place of a dead one, from a helper thread (started now if it is
+    not under way): safe to call from inside the loop."""
+    global _replacing
+    with _state:
+        if _replacing is None:
+            _replacing = Future()
+            threading.Thread(target=_run_into, args=(_replacing, _replace), name="pegtube-offloop-restart",
+                             daemon=True).start()
+        return _replacing
+
+
+def _via_replacement(fn: Callable[..., Any], args: tuple[Any, ...], kwargs: dict[str, Any]) -> Future[Any]:
+    """The job, for the worker that is being started in place of a dead one (from a helper
+    thread: a process is not forked from inside the loop)."""
+    rep = replacement()
+    out: Future[Any] = Future()
+
+    def started(f: Future[Worker | None]) -> None:
+        w = None if f.exception() is not None else f.result()
+        if w is None or not w.alive:
+            with contextlib.suppress(InvalidStateError):
+                out.set_exception(RuntimeError("the worker process ended and a new one could not be started"))
+            return
+        if not out.cancelled():
+            _forward(w.submit(fn, *args, **kwargs), out)
+
+    rep.add_done_callback(started)
+    return out
+
+
 def submit(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
     """``fn(*args, **kwargs)`` off the control loop: in the worker process (``fn`` and its arguments
-    must pickle), or in a thread if there is no worker."""
+    must pickle); in a new one if it has died; in a thread if none can be started."""
     w = worker()
     if w is not None and w.alive:
         return w.submit(fn, *args, **kwargs)
+    if w is not None:
+        return _via_replacement(fn, args, kwargs)
     return _threads().submit(fn, *args, **kwargs)

@@ -35,6 +35,8 @@ DEFAULT_RT_PRIORITY = 50
 
 #: threads that hand the control loop its data (see :func:`feeds_the_loop`)
 _FEEDERS: weakref.WeakSet[threading.Thread] = weakref.WeakSet()
+#: the loop's scheduling (policy without reset-on-fork, parameters), once it is real-time
+_LOOP_SCHED: tuple[int, os.sched_param] | None = None
 
 
 def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
@@ -56,14 +58,17 @@ def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
     except (AttributeError, OSError) as exc:
         return (f"real-time priority {priority} refused ({exc}); running at normal priority: late cycles "
                 "are likelier on a busy PC (see docs/realtime.md)")
+    global _LOOP_SCHED
+    _LOOP_SCHED = (os.SCHED_FIFO, os.sched_param(priority))
     for thread in list(_FEEDERS):
         _lift(thread)
     return f"real-time priority {priority} (SCHED_FIFO)"
 
 
 def feeds_the_loop(thread: threading.Thread) -> None:
-    """Give a started thread that hands the control loop its data the loop's priority, now if the
-    caller is real-time, and whenever :func:`set_realtime_priority` runs later.
+    """Give a started thread that hands the control loop its data the loop's priority: now (the
+    caller's if it is real-time, else the loop's if one has been made real-time: a worker started
+    again from another thread), and whenever :func:`set_realtime_priority` runs later.
 
     The off-loop worker's reader thread is started before the loop has its priority. The
     interpreter lock knows no priorities: when that thread holds it and a CPU-bound process
@@ -75,15 +80,18 @@ def feeds_the_loop(thread: threading.Thread) -> None:
 
 
 def _lift(thread: threading.Thread) -> None:
-    """The calling thread's scheduling policy and priority (without reset-on-fork) to ``thread``."""
+    """The calling thread's real-time scheduling (without reset-on-fork), or the loop's, to ``thread``."""
     tid = thread.native_id
     if tid is None or not thread.is_alive():
         return
     try:
         policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+        param = os.sched_getparam(0)
         if policy not in (os.SCHED_FIFO, os.SCHED_RR):
-            return
-        os.sched_setscheduler(tid, policy, os.sched_getparam(0))
+            if _LOOP_SCHED is None:
+                return
+            policy, param = _LOOP_SCHED
+        os.sched_setscheduler(tid, policy, param)
     except (AttributeError, OSError):
         pass  # not Linux, the thread has ended, or the kernel refuses: it stays as it was
 
