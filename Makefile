@@ -4,22 +4,39 @@
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+# two set-ups: the demo's (no compiler, about a minute) and everything (campaigns, ROS 2, peers, dev)
+DEMO_STAMP := $(VENV)/.installed-demo
+STAMP := $(VENV)/.installed-full
+ROS2_STAMP := $(VENV)/.installed-ros2
+PIP := $(BIN)/python -m pip install --progress-bar off --disable-pip-version-check
 OUT ?= demo-output
 
-.PHONY: demo test lint typecheck pytest bench benchmark figures verify-docs lock clean
+.PHONY: demo test ros2 lint typecheck pytest bench benchmark figures verify-docs lock clean
 
-$(STAMP): pyproject.toml constraints.txt
+$(DEMO_STAMP): pyproject.toml constraints.txt
+	@echo "== setting up $(VENV) for the demo: numpy, scipy, numba, matplotlib, MuJoCo (pinned in constraints.txt)"
 	$(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[sim,campaign,ros2,ros2-build,dev]' -c constraints.txt
-	bash scripts/build_ros2_interfaces.sh $(VENV)
-	touch $(STAMP)
+	$(PIP) --quiet --upgrade pip
+	$(PIP) -e '.[sim]' -c constraints.txt
+	touch $@
 
-demo: $(STAMP)
+$(STAMP): $(DEMO_STAMP)
+	@echo "== adding Dask, the ROS 2 wheels, the third-party peers and the dev tools (pinned in constraints.txt)"
+	$(PIP) -e '.[sim,campaign,ros2,ros2-build,dev]' -c constraints.txt
+	touch $@
+
+# pegtube's ROS 2 action type, built with cmake and a C/C++ compiler (only what uses ROS 2 needs it)
+$(ROS2_STAMP): $(STAMP) ros2/pegtube_interfaces/CMakeLists.txt ros2/pegtube_interfaces/action/Insert.action
+	@echo "== building the ROS 2 action type pegtube_interfaces"
+	bash scripts/build_ros2_interfaces.sh $(VENV)
+	touch $@
+
+ros2: $(ROS2_STAMP)
+
+demo: $(DEMO_STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pegtube.demo --out $(OUT)
 
-test: $(STAMP)
+test: $(ROS2_STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts
 	$(BIN)/mypy
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -n 2 --dist loadgroup

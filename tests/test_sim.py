@@ -128,6 +128,21 @@ def test_cli_simulate_ideal_profile_compares_directly_with_depth_profile():
     assert np.sqrt(np.mean((d - exact) ** 2)) < 0.005
 
 
+def test_the_summary_says_which_clearance_and_which_start_error_it_means():
+    """The wall span is diametral, the README's clearance radial: the summary names both. With
+    --ideal there is no hidden positioning error, and the summary does not invent one."""
+    from pegtube.report.episode import episode_summary
+
+    real = run_episode(PEG, TUBE, FIG5, seed=3)
+    ideal = run_episode(PEG, TUBE, FIG5, seed=3, cell=CellConfig().ideal())
+    s_real, s_ideal = episode_summary(real), episode_summary(ideal)
+    assert "diametral clearance is 0.560 mm, radial 0.280" in s_real
+    err = real.extra["start_error_mm"]
+    assert 0.0 < err <= 0.1 + 1e-9 and f"hidden positioning error of {err:.3f} mm" in s_real
+    assert ideal.extra["start_error_mm"] == 0.0
+    assert "the commanded offset)" in s_ideal and "positioning error" not in s_ideal
+
+
 def test_cli_simulate_takes_procedure_settings():
     """--set KEY=VALUE reaches the controller: a partial turn of a 3 s rotation."""
     proc = _cli("simulate", *PARTS, "--offset", "-4", "-3", "--json", "--set", "rotation_stop=confident",

@@ -12,9 +12,12 @@ def episode_summary(res: Any) -> str:
         lines.append(f"fault              {res.fault}")
     if res.hole_direction_deg is not None:
         true = res.true_hole_direction_deg
+        err = res.extra.get("start_error_mm") if res.extra else None
+        why = ("the commanded offset" if err == 0.0 else "the commanded offset plus the robot's hidden "
+               "positioning error" + (f" of {err:.3f} mm" if err is not None else ""))
         lines.append(f"hole direction     {res.hole_direction_deg:7.2f} deg estimated"
-                     + (f", {true:7.2f} deg true (where the peg really started: the commanded offset "
-                        "plus the robot's hidden repeatability error)" if true is not None else ""))
+                     + (f", {true:7.2f} deg true (where the peg really started: {why})"
+                        if true is not None else ""))
     if res.estimated_offset_mm is not None:
         eo = res.estimated_offset_mm
         lines.append(f"estimated offset   ({eo[0]:.3f}, {eo[1]:.3f}) mm"
@@ -29,8 +32,9 @@ def episode_summary(res: Any) -> str:
     ev = res.evidence
     if ev.walls is not None and ev.walls.ok:
         depth = ev.depth_below_surface_mm or 0.0
-        lines.append(f"evidence           walls {ev.walls.span_mm:.3f} mm apart (clearance "
-                     f"{ev.walls.expected_span_mm:.3f} mm), {depth:.2f} mm below the surface")
+        lines.append(f"evidence           walls {ev.walls.span_mm:.3f} mm apart across the bore (the "
+                     f"diametral clearance is {ev.walls.expected_span_mm:.3f} mm, radial "
+                     f"{ev.walls.expected_span_mm / 2:.3f}), {depth:.2f} mm below the surface")
     lines.append("phases             " + ", ".join(f"{k} {v:.2f}s" for k, v in res.phase_times_s().items()))
     if getattr(res, "loop", None):
         from pegtube.control.realtime import LoopStats

@@ -86,6 +86,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     reported = bool(res.success)
     res.extra.update({
         "seed": seed, "final_tcp_mm": [float(v) for v in true],
+        "start_error_mm": float(np.hypot(*sim.start_error_mm[:2])),  # the robot's hidden one
         "final_radial_error_mm": radial,
         "max_penetration_mm": sim.max_penetration_mm,
         "phantom_steps": sim.phantom_steps,
