@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -59,6 +60,12 @@ def test_tiny_campaign_locally_then_report(tmp_path):
     (env,) = read_environments(out)
     assert env["started"] == "start" and env["mujoco"] == mujoco.__version__ and env["cpu"] == cpu_model()
     assert f"| {mujoco.__version__} |" in rep.stdout.split("## Environment")[1]
+    # the report says when and with what it was made, the command, false successes, the true force
+    assert "report made 20" in rep.stdout and "by pegtube " in rep.stdout
+    assert env["command"].startswith("pegtube campaign --out ") and env["command"] in rep.stdout
+    header = next(line for line in rep.stdout.splitlines() if line.startswith("| strategy | trials"))
+    assert "true force max" in header and "reported inserted but not inserted" in header
+    assert "| **0** |" in rep.stdout
     assert "<h2>environment</h2><table>" in html.read_text()
     assert html.read_text().count("data:image/png;base64") == 3
     assert (tmp_path / "fig" / "success_vs_offset.png").stat().st_size > 10_000
@@ -168,6 +175,59 @@ def test_a_search_table_sets_the_procedure_of_every_trial(tmp_path):
         proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
         assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
+
+
+def test_strategy_options_reach_the_strategy_of_every_trial_and_bad_ones_are_named(tmp_path):
+    """``[campaign.strategy_options.spiral]``: the spiral pitch sweep of docs/cycle_time.md is a
+    campaign; the options are part of the stored spec and of each replayable trial."""
+    from pegtube.campaign.trial import strategy_for
+
+    base = CampaignSpec(trials=2, seed=5, strategies=("depth", "spiral"))
+    wide = CampaignSpec.from_mapping({**json.loads(base.to_json()),
+                                      "strategy_options": {"spiral": {"pitch_factor": 2.0}}})
+    assert wide != base and CampaignSpec.from_mapping(json.loads(wide.to_json())) == wide
+    old = json.loads(base.to_json())
+    del old["strategy_options"]  # a spec stored before the table existed is the same spec
+    assert CampaignSpec.from_mapping(old) == base
+    assert make_trials(CampaignSpec.from_mapping(old)) == make_trials(base)
+    by_strategy = {t.strategy: strategy_for(t) for t in make_trials(wide)}
+    assert by_strategy["spiral"].pitch_factor == 2.0
+    assert by_strategy["depth"].method == "auto"  # only the spiral's trials get the options
+    assert [strategy_for(t).pitch_factor for t in make_trials(base) if t.strategy == "spiral"] == [1.5, 1.5]
+    cfg = tmp_path / "c.toml"
+    for table, needle in (("[campaign.strategy_options.spiral]\npitch = 2", "'pitch'"),
+                          ("[campaign.strategy_options.force]\nx = 1", "'force' is not one of this campaign"),
+                          ("[campaign.strategy_options.depth]\nmethod = 'fit'", "set by the campaign itself"),
+                          ("[campaign.strategy_options]\nspiral = 2", "a table of tables")):
+        cfg.write_text(f"[campaign]\ntrials = 1\nstrategies = ['depth', 'spiral']\n{table}\n")
+        proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
+        assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
+
+
+def test_campaigns_have_a_search_budget_by_default_and_stored_specs_keep_theirs(tmp_path):
+    """Without a budget one spiral trial searched for 803 s and 4 trials took 9 min: a campaign now
+    gives up a search after 120 s of robot time unless told otherwise (0: none). A spec stored
+    before the default existed had no budget, and still has none."""
+    from pegtube.campaign.spec import DEFAULT_SEARCH_BUDGET_S
+    from pegtube.campaign.store import read_spec, spec_path
+
+    assert CampaignSpec().max_search_time_s == DEFAULT_SEARCH_BUDGET_S == 120.0
+    assert all(t.extra["max_search_time_s"] == 120.0 for t in make_trials(CampaignSpec(trials=2)))
+    unbudgeted = make_trials(CampaignSpec(trials=2, max_search_time_s=0))
+    assert all("max_search_time_s" not in t.extra for t in unbudgeted)
+    old = json.loads(CampaignSpec(trials=3).to_json())
+    del old["max_search_time_s"]
+    results = tmp_path / "old.csv"
+    results.write_text("")
+    spec_path(results).write_text(json.dumps(old))
+    assert read_spec(results).max_search_time_s == 0.0
+    # the stored campaigns in docs/ and their TOML files agree (they were run without a budget)
+    docs = Path(__file__).parents[1] / "docs" / "campaigns"
+    for name in ("compare", "plate", "faults", "chamfer"):
+        assert CampaignSpec.from_toml(docs / f"{name}.toml") == read_spec(docs / f"{name}.csv"), name
+    proc = cli("campaign", "--out", str(tmp_path / "x.csv"), "--max-search-time", "-1", "--no-progress")
+    assert proc.returncode == 2 and "max_search_time_s" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_campaign_help_names_every_strategy():

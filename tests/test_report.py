@@ -4,6 +4,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from pegtube.campaign import CampaignSpec
@@ -52,3 +53,28 @@ def test_the_example_cell_files_load_and_round_trip(name):
     cell = load_cell(path)
     assert cell.kind == name.split(".")[0].removesuffix("-ft") and (cell.ft is not None) == ("-ft" in name)
     assert cell.peg.radius_mm == 9.42 and cell.insertion.tilt_deg == 7.5
+
+
+def test_a_band_with_no_trials_breaks_the_line_and_says_so_and_edges_are_not_rounded_away():
+    """A band with no trials is '-' in the table and a gap in the figure (a line was drawn across
+    it); a strategy with no success shows '-' for its times, not 'nan s'; band edges are printed as
+    they are (1.15, not 1.1 beside an axis tick at 1.148)."""
+    from pegtube.report.campaign_report import figures, markdown
+
+    def row(strategy, frac, ok):
+        return {"strategy": strategy, "offset_frac": frac, "offset_mm": 9.0 * frac, "success": ok,
+                "robot_time_s": 13.0, "peak_force_n": 10.0, "peak_true_force_n": 12.0,
+                "false_success": False, "outcome": "inserted" if ok else "timeout", "fault_kind": "",
+                "peg_radius_mm": 9.0, "inner_radius_mm": 9.28, "outer_radius_mm": 12.28, "tilt_deg": 7.5}
+
+    rows = [row("depth", 0.1, True), row("depth", 1.148, True), row("spiral", 0.1, False),
+            row("spiral", 1.148, False)]
+    md = markdown(rows)
+    assert "0.8-1 r" in md and "1.2-1.15 r" not in md and "1-1.15 r" in md
+    spiral = next(line for line in md.splitlines() if line.startswith("| spiral | 2 |"))
+    assert "nan" not in spiral and "| - |" in spiral
+    ax = figures(rows)["success_vs_offset"].axes[0]
+    depth_line = ax.get_lines()[0]
+    ys = np.asarray(depth_line.get_ydata(), dtype=float)
+    assert np.isnan(ys).sum() >= 2  # the empty bands between 0.4 and 1.0 r are gaps, not a line
+    assert [t.get_text() for t in ax.get_xticklabels()][-1] == "1.15"

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from pegtube.control.config import GAUSSIAN_99_RADIUS, InsertionConfig
-from pegtube.control.strategies import STRATEGIES
+from pegtube.control.strategies import STRATEGIES, make_strategy
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
 from pegtube.sim.faults import FAULT_CLASSES
 
@@ -29,6 +29,11 @@ _POSITIVE = ("peg_radius_mm", "clearance_mm")
 _MAX_START_MM = 150.0
 #: the most episodes one campaign may hold (strategies x fault classes x trials)
 MAX_TRIALS = 1_000_000
+#: a campaign's default search budget [s of robot time]: a blind spiral far from the hole searches
+#: for many minutes (one trial once took 803 s), so an unbudgeted campaign of 4 trials took 9 min
+DEFAULT_SEARCH_BUDGET_S = 120.0
+#: what a stored spec that lacks a key meant when it was written (before the key had this default)
+STORED_DEFAULTS: dict[str, Any] = {"max_search_time_s": 0.0}
 
 
 @dataclass(frozen=True)
@@ -63,8 +68,9 @@ class CampaignSpec:
         repeatability_mm: robot repeatability (range allowed; the paper's 0.1).
         friction: peg-tube friction coefficient.
         method: localization method of the depth strategy.
-        max_search_time_s: a cycle-time budget per episode (robot time before the insertion;
-            ``InsertionConfig.max_search_time_s``); 0: none.
+        max_search_time_s: a search budget per episode (robot time before the insertion;
+            ``InsertionConfig.max_search_time_s``), :data:`DEFAULT_SEARCH_BUDGET_S` by default; 0:
+            none. An episode over it gives up, retracts and counts as a timeout.
         prior_from_offsets: tell every strategy the prior: the start lies within the largest
             drawn offset (+ 0.5 mm for the robot's own error) of the axis
             (``InsertionConfig.start_uncertainty_mm``); with Gaussian offsets, within the radius
@@ -74,6 +80,10 @@ class CampaignSpec:
             for every trial, e.g. the cycle-time levers of docs/cycle_time.md: a
             ``[campaign.search]`` table. Not the keys the campaign sets itself (``method``,
             ``max_search_time_s``, ``start_uncertainty_mm``, ``start_sigma_mm``).
+        strategy_options: options of a strategy by its name, for every trial, e.g. the spiral's
+            pitch: ``[campaign.strategy_options.spiral]`` ``pitch_factor = 2.0``
+            (``pegtube.control.make_strategy``'s keywords; the depth strategy's ``method`` and
+            the particle filter's ``seed`` are set by the campaign).
     """
 
     trials: int = 50
@@ -96,8 +106,9 @@ class CampaignSpec:
     friction: float = 0.3
     method: str = "auto"
     prior_from_offsets: bool = False
-    max_search_time_s: float = 0.0
+    max_search_time_s: float = DEFAULT_SEARCH_BUDGET_S
     search: dict[str, Any] = field(default_factory=dict)
+    strategy_options: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def prior_radius_mm(self, peg_radius_mm: float) -> float:
         """The prior radius handed to the strategies with ``prior_from_offsets`` [mm]."""
@@ -163,10 +174,30 @@ class CampaignSpec:
                                "max_search_time_s, prior_from_offsets with offset_sigma_mm): set by the "
                                "campaign itself; allowed: any other InsertionConfig field")
         InsertionConfig.from_mapping(self.search, "search")  # one-line errors now, not in a worker
+        self._check_strategy_options()
         reach = self.range_of("offset_frac")[1] * self.range_of("peg_radius_mm")[1]
         if reach > _MAX_START_MM:
             raise PegtubeError(f"offset_frac x peg_radius_mm reaches {reach:g} mm; the simulated cell allows "
                                f"start offsets up to {_MAX_START_MM:g} mm")
+
+    def _check_strategy_options(self) -> None:
+        opts = self.strategy_options
+        if not (isinstance(opts, dict) and all(isinstance(v, dict) for v in opts.values())):
+            raise PegtubeError(f"strategy_options={opts!r}: a table of tables is required, "
+                               "e.g. [campaign.strategy_options.spiral] pitch_factor = 2.0")
+        for name, kw in opts.items():
+            if name not in self.strategies:
+                raise PegtubeError(f"strategy_options.{name}: {name!r} is not one of this campaign's "
+                                   f"strategies; allowed: {', '.join(self.strategies)}")
+            own = sorted(set(kw) & {"method", "seed"})
+            if own:
+                raise PegtubeError(f"strategy_options.{name}: {own} are set by the campaign itself "
+                                   "(method, and the particle filter's seed from the trial)")
+            try:
+                make_strategy(name, **kw)
+            except TypeError as exc:
+                raise PegtubeError(f"strategy_options.{name}: {exc}; allowed: the keywords of "
+                                   f"{STRATEGIES[name].__name__}") from None
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any]) -> CampaignSpec:
@@ -264,6 +295,8 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                     extra.update(chamfer_mm=spec.chamfer_mm, chamfer_angle_deg=spec.chamfer_angle_deg)
                 if spec.search:
                     extra["search"] = dict(spec.search)
+                if s in spec.strategy_options:
+                    extra["strategy_options"] = dict(spec.strategy_options[s])
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f, extra))

@@ -29,7 +29,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from pegtube.campaign.spec import CampaignSpec
+from pegtube.campaign.spec import STORED_DEFAULTS, CampaignSpec
 from pegtube.campaign.trial import COLUMNS
 from pegtube.errors import PegtubeError
 
@@ -98,6 +98,15 @@ def _typed(col: str, v: str) -> Any:
     return float(v)
 
 
+def _command_line() -> str:
+    """How this process was started, as a user would type it (``pegtube campaign ...``)."""
+    import shlex
+    import sys
+
+    prog = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "python"
+    return shlex.join(["pegtube" if prog in ("__main__.py", "pegtube") else prog, *sys.argv[1:]])
+
+
 def _os_error(path: Path, exc: OSError, what: str) -> PegtubeError:
     return PegtubeError(f"cannot {what} {path}: {exc.strerror or exc}")
 
@@ -109,6 +118,8 @@ def read_spec(results: Path) -> CampaignSpec:
         raise PegtubeError(f"{sp} is missing: cannot tell which campaign made {results}")
     try:
         data = json.loads(sp.read_text())
+        if isinstance(data, dict):  # a spec written before a key existed meant its old default
+            data = {**STORED_DEFAULTS, **data}
         return CampaignSpec.from_mapping(data)
     except OSError as exc:
         raise _os_error(sp, exc, "read") from None
@@ -203,7 +214,7 @@ class ResultStore:
     def _record_environment(self, how: str) -> None:
         from pegtube._machine import environment
 
-        line = json.dumps({"started": how, **environment()}) + "\n"
+        line = json.dumps({"started": how, **environment(), "command": _command_line()}) + "\n"
         try:
             with open(environment_path(self.path), "a") as fh:
                 fh.write(line)

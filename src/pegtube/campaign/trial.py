@@ -30,12 +30,14 @@ _SEARCH_PHASES = ("settle", "rotate", "locate", "straighten", "advance", "spiral
 
 
 def strategy_for(t: TrialSpec) -> Any:
-    """The strategy object of a trial (its randomness seeded from the trial)."""
+    """The strategy object of a trial (its randomness seeded from the trial), with the campaign's
+    options for it."""
+    options = dict(t.extra.get("strategy_options", {}))
     if t.strategy == "depth":
-        return make_strategy("depth", method=t.method)
-    if t.strategy == "particle":
-        return make_strategy("particle", seed=t.seed)
-    return make_strategy(t.strategy)
+        options["method"] = t.method
+    elif t.strategy == "particle":
+        options["seed"] = t.seed
+    return make_strategy(t.strategy, **options)
 
 
 def run_trial(t: TrialSpec) -> dict[str, Any]:

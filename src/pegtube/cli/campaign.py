@@ -49,6 +49,9 @@ def register(sub: Any) -> None:
     cp.add_argument("--method", choices=("auto", "argmin", "cusp", "fit", "particle"),
                     help="localization method of the depth strategy (default auto)")
     cp.add_argument("--ideal", action="store_true", help="imperfections off (friction stays)")
+    cp.add_argument("--max-search-time", type=finite, metavar="S",
+                    help="search budget per episode, robot time before the insertion; 0: none "
+                         "(default 120)")
     cp.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler (default: local)")
     cp.add_argument("--workers", type=nonneg_int, help="local worker processes (default: all cores)")
     cp.add_argument("--dashboard", metavar="HOST:PORT",
@@ -86,7 +89,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "offset_sigma_mm": args.offset_sigma,
             "chamfer_mm": args.chamfer, "chamfer_angle_deg": args.chamfer_angle,
             "friction": args.friction,
-            "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability}
+            "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability,
+            "max_search_time_s": args.max_search_time}
     base.update({k: v for k, v in over.items() if v is not None})
     _radii(args, base)
     if args.plate:

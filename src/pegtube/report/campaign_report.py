@@ -40,12 +40,15 @@ def summary_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ok = [r for r in rs if r["success"] is True]
         t = np.array([r["robot_time_s"] for r in ok]) if ok else np.array([np.nan])
         f = np.array([r["peak_force_n"] for r in rs])
+        true_f = np.array([float(r.get("peak_true_force_n", np.nan)) for r in rs], dtype=float)
         far = [r for r in ok if float(r["offset_mm"]) >= 5.0]
         tf = np.array([r["robot_time_s"] for r in far]) if far else np.array([np.nan])
         out.append({"strategy": s, "n": len(rs), "success_pct": 100.0 * len(ok) / max(len(rs), 1),
                     "time_median_s": float(np.median(t)), "time_p95_s": float(np.percentile(t, 95)),
                     "time_median_far_s": float(np.median(tf)),
-                    "peak_force_median_n": float(np.median(f)), "peak_force_max_n": float(np.max(f))})
+                    "peak_force_median_n": float(np.median(f)), "peak_force_max_n": float(np.max(f)),
+                    "true_force_max_n": float(np.nanmax(true_f)) if np.isfinite(true_f).any() else np.nan,
+                    "false_success": sum(r.get("false_success") is True for r in rs)})
     return out
 
 
@@ -102,6 +105,20 @@ def fault_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def _s(seconds: float) -> str:
+    """A time for a table; '-' where there is none (no successful trial)."""
+    return f"{seconds:.1f} s" if np.isfinite(seconds) else "-"
+
+
+def _n(force_n: float) -> str:
+    return f"{force_n:.1f} N" if np.isfinite(force_n) else "-"
+
+
+def _edge(x: float) -> str:
+    """A band edge as a fraction of r: 1.148 as 1.15, 1.0 as 1 (the same in the table and the axis)."""
+    return f"{x:.2f}".rstrip("0").rstrip(".")
+
+
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The report's tables as Markdown."""
     if any(_fault(r) != "none" for r in rows):
@@ -117,13 +134,15 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     else:
         lines = []
     lines += ["| strategy | trials | success | median time | p95 time | median time, offset >= 5 mm "
-             "| peak force median / max |", "|---|---|---|---|---|---|---|"]
+              "| peak force read median / max | true force max | reported inserted but not inserted |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for t in summary_table(rows):
-        lines.append(f"| {t['strategy']} | {t['n']} | {t['success_pct']:.1f} % | {t['time_median_s']:.1f} s "
-                     f"| {t['time_p95_s']:.1f} s | {t['time_median_far_s']:.1f} s "
-                     f"| {t['peak_force_median_n']:.1f} / {t['peak_force_max_n']:.1f} N |")
+        lines.append(f"| {t['strategy']} | {t['n']} | {t['success_pct']:.1f} % | {_s(t['time_median_s'])} "
+                     f"| {_s(t['time_p95_s'])} | {_s(t['time_median_far_s'])} "
+                     f"| {t['peak_force_median_n']:.1f} / {t['peak_force_max_n']:.1f} N "
+                     f"| {_n(t['true_force_max_n'])} | **{t['false_success']}** |")
     bins, table = success_by_offset(rows)
-    lines += ["", "| strategy | " + " | ".join(f"{lo:.1f}-{hi:.1f} r" for lo, hi in bins) + " |",
+    lines += ["", "| strategy | " + " | ".join(f"{_edge(lo)}-{_edge(hi)} r" for lo, hi in bins) + " |",
               "|---|" + "---|" * len(bins)]
     for s, line in table.items():
         lines.append(f"| {s} | " + " | ".join(f"{p:.0f} % (n={n})" if n else "-" for n, p in line) + " |")
@@ -173,16 +192,18 @@ def figures(rows: list[dict[str, Any]]) -> dict[str, Figure]:
         ns = np.array([n for n, _ in table[s]])
         ks = np.array([round(n * p / 100.0) if n else 0 for n, p in table[s]])
         has = ns > 0
-        p = np.where(has, 100.0 * ks / np.maximum(ns, 1), np.nan)
-        ci = np.array([wilson_interval(int(k), int(n)) for k, n in zip(ks, ns, strict=True)]) * 100.0
-        err = np.clip(np.vstack([p - ci[:, 0], ci[:, 1] - p]), 0.0, None)
-        ax.errorbar(mids[has] + dx, p[has], yerr=err[:, has], fmt=_MARKERS.get(s, "o") + "-", capsize=3,
+        p = np.where(has, 100.0 * ks / np.maximum(ns, 1), np.nan)  # nan: no trial, the line breaks
+        ci = np.array([wilson_interval(int(k), int(n)) if n else (np.nan, np.nan)
+                       for k, n in zip(ks, ns, strict=True)]) * 100.0
+        err = np.clip(np.nan_to_num(np.vstack([p - ci[:, 0], ci[:, 1] - p])), 0.0, None)
+        ax.errorbar(mids + dx, p, yerr=err, fmt=_MARKERS.get(s, "o") + "-", capsize=3,
                     color=COLORS.get(s), label=s, markersize=6, lw=1.2, alpha=0.9)
     for (lo, hi), m in zip(bins, mids, strict=True):
         n = max(table[s][bins.index((lo, hi))][0] for s in strategies)
         ax.annotate(f"n={n}", (m, 0.0), xycoords=("data", "axes fraction"), xytext=(0, 3),
                     textcoords="offset points", ha="center", fontsize=8, color="0.35")
-    ax.set_xticks([lo for lo, _ in bins] + [bins[-1][1]])
+    ticks = [lo for lo, _ in bins] + [bins[-1][1]]
+    ax.set_xticks(ticks, [_edge(x) for x in ticks])
     ax.set_xlabel("start offset / peg radius (bands)")
     ax.set_ylabel("success [%] (95 % Wilson interval)")
     ax.set_ylim(-8, 105)
@@ -263,6 +284,22 @@ def environment_table(environments: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def made_line(environments: list[dict[str, Any]]) -> str:
+    """When and with what the report was made, and the command that started the campaign."""
+    import datetime
+
+    import pegtube
+
+    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    out = f"report made {now} by pegtube {pegtube.__version__}"
+    first = next((e for e in environments if e.get("started") == "start"), None)
+    if first is not None:
+        out += f"\ncampaign started {first.get('date_utc', '?')}"
+        if first.get("command"):
+            out += f": {first['command']}"
+    return out
+
+
 def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
                  html_path: str | Path | None = None, title: str = "pegtube campaign report",
                  spec: Any | None = None, problems: list[str] | None = None, source: str = "",
@@ -282,8 +319,9 @@ def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
         more = f"\n* ... and {len(problems) - 20} more" if len(problems) > 20 else ""
         warn = (f"**{len(problems)} line(s) of the results file were not used:**\n\n"
                 + "\n".join(f"* {p}" for p in shown) + more + "\n\n")
-    full_md = (f"# {title}\n\n{('source: ' + source + chr(10) + chr(10)) if source else ''}{warn}"
-               f"{md}\n\n## Parameters\n\n{params}\n\n## Environment\n\n{env}\n")
+    made = made_line(environments or [])
+    full_md = (f"# {title}\n\n{('source: ' + source + chr(10) + chr(10)) if source else ''}{made}\n\n"
+               f"{warn}{md}\n\n## Parameters\n\n{params}\n\n## Environment\n\n{env}\n")
     figs = figures(rows)
     pngs: dict[str, bytes] = {}
     for name, fig in figs.items():
@@ -303,6 +341,7 @@ def write_report(rows: list[dict[str, Any]], out_dir: str | Path | None = None,
         body = [f"<h1>{html.escape(title)}</h1>"]
         if source:
             body.append(f"<p>source: <code>{html.escape(source)}</code></p>")
+        body.append(f"<p>{html.escape(made).replace(chr(10), '<br>')}</p>")
         if problems:
             body.append(f"<p style='color:#b00'><b>{len(problems)} line(s) of the results file were not "
                         "used:</b></p><ul>" + "".join(f"<li>{html.escape(p)}</li>" for p in problems[:20])
