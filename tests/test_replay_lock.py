@@ -107,6 +107,22 @@ def test_a_stored_row_replays_identically(stored, tmp_path):
     assert "identical to the stored row" in rep.stdout
 
 
+def test_a_replayed_trial_can_be_plotted_filmed_and_saved_and_stays_the_same(stored, tmp_path):
+    """replay --plot/--video/--save: a failed trial looked at as an episode; filming it changes
+    nothing (the row is still identical), and each file written is named."""
+    png, mp4, js = tmp_path / "t.png", tmp_path / "t.mp4", tmp_path / "t.json"
+    rep = cli("replay", str(_copy(stored, tmp_path)), "--trial", "0", "--strategy", "force",
+              "--plot", str(png), "--video", str(mp4), "--save", str(js))
+    assert rep.returncode == 0, rep.stdout + rep.stderr
+    assert "identical to the stored row" in rep.stdout
+    for f in (png, mp4, js):
+        assert f"written {f}" in rep.stdout and f.stat().st_size > 10_000
+    assert png.read_bytes()[:4] == b"\x89PNG" and mp4.read_bytes()[4:8] == b"ftyp"
+    assert json.loads(js.read_text())["success"] is True
+    bad = cli("replay", str(stored), "--trial", "0", "--strategy", "force", "--plot", str(tmp_path / "x.jpg"))
+    assert bad.returncode == 2 and "--plot" in bad.stderr and ".png" in bad.stderr
+
+
 def test_a_row_nudged_within_its_tolerance_is_the_same_and_past_it_is_named(stored, tmp_path):
     within = _replay(_copy(stored, tmp_path, {"peak_force_n": 0.4e-3}))
     assert within.returncode == 0, within.stdout + within.stderr

@@ -131,9 +131,22 @@ def find_trial(results: str | Path, trial: int, strategy: str, fault: str = "non
 def replay(results: str | Path, trial: int, strategy: str,
            fault: str = "none") -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Run one stored trial again; returns (new row, stored row or None)."""
+    new, stored, _ = replay_episode(results, trial, strategy, fault)
+    return new, stored
+
+
+def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = "none",
+                   video: str | None = None) -> tuple[dict[str, Any], dict[str, Any] | None, Any]:
+    """Run one stored trial again, optionally filmed; (new row, stored row or None, the episode)."""
+    import time
+
+    from pegtube.campaign.trial import episode, result_row
+
     t = find_trial(results, trial, strategy, fault)
     stored = next((r for r in ResultStore(results).rows() if row_key(r) == t.key), None)
-    return run_trial(t), stored
+    t0 = time.perf_counter()
+    res = episode(t, video)
+    return result_row(t, res, t0), stored, res
 
 
 def same_result(a: dict[str, Any], b: dict[str, Any]) -> bool:

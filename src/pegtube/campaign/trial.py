@@ -40,28 +40,42 @@ def strategy_for(t: TrialSpec) -> Any:
     return make_strategy(t.strategy, **options)
 
 
-def run_trial(t: TrialSpec) -> dict[str, Any]:
-    """Simulate one episode and flatten what matters into a result row."""
+def parts(t: TrialSpec) -> tuple[Peg, Tube]:
+    """The trial's peg and tube."""
+    return Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm,
+                                      chamfer_mm=t.extra.get("chamfer_mm", 0.0),
+                                      chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
+
+
+def episode(t: TrialSpec, video: str | None = None) -> Any:
+    """Simulate the trial's episode (an :class:`~pegtube.control.EpisodeResult`), optionally filmed."""
     from pegtube.sim import CellConfig, Imperfections, fault_class
     from pegtube.sim.episode import run_episode
 
-    t0 = time.perf_counter()
     cell = CellConfig(friction=t.friction, imperfections=replace(
         Imperfections(), force_noise_n=t.force_noise_n, repeatability_mm=t.repeatability_mm),
         faults=fault_class(t.fault))
     if t.ideal:
         cell = cell.ideal()
-    tube = Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm,
-                chamfer_mm=t.extra.get("chamfer_mm", 0.0),
-                chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
-    res = run_episode(Peg(t.peg_radius_mm), tube,
-                      (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
-                      insertion=InsertionConfig.from_mapping({
-                          **t.extra.get("search", {}), "method": t.method,
-                          "start_uncertainty_mm": t.extra.get("start_uncertainty_mm"),
-                          "start_sigma_mm": t.extra.get("start_sigma_mm"),
-                          "max_search_time_s": t.extra.get("max_search_time_s")}, "search"),
-                      strategy=strategy_for(t))
+    peg, tube = parts(t)
+    return run_episode(peg, tube,
+                       (t.offset_x_mm, t.offset_y_mm), tilt_deg=t.tilt_deg, seed=t.seed, cell=cell,
+                       insertion=InsertionConfig.from_mapping({
+                           **t.extra.get("search", {}), "method": t.method,
+                           "start_uncertainty_mm": t.extra.get("start_uncertainty_mm"),
+                           "start_sigma_mm": t.extra.get("start_sigma_mm"),
+                           "max_search_time_s": t.extra.get("max_search_time_s")}, "search"),
+                       strategy=strategy_for(t), video=video)
+
+
+def run_trial(t: TrialSpec) -> dict[str, Any]:
+    """Simulate one episode and flatten what matters into a result row."""
+    t0 = time.perf_counter()
+    return result_row(t, episode(t), t0)
+
+
+def result_row(t: TrialSpec, res: Any, t0: float) -> dict[str, Any]:
+    """The result row of a trial's episode (``t0``: perf_counter when it began, for ``wall_s``)."""
     phases = res.phase_times_s()
     row: dict[str, Any] = {k: v for k, v in asdict(t).items() if k in SPEC_COLUMNS}
     err = (abs(angle_diff_deg(res.hole_direction_deg, res.true_hole_direction_deg))

@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from pegtube.cli._common import finite, nonneg_int, require_mujoco
+from pegtube.cli._common import finite, nonneg_int, output_path, require_mujoco, say_written
 from pegtube.errors import PegtubeError
 
 
@@ -66,6 +66,9 @@ def register(sub: Any) -> None:
     rp.add_argument("--strategy", required=True, help="strategy name of the row")
     rp.add_argument("--fault", default="none", help="fault class of the row")
     rp.add_argument("--json", action="store_true", help="print both rows as JSON")
+    rp.add_argument("--plot", metavar="FILE.png", help="the episode's figure (profile, force, path)")
+    rp.add_argument("--video", metavar="FILE.mp4", help="film the episode (offscreen rendering)")
+    rp.add_argument("--save", metavar="FILE.json", help="the whole episode result (trace, events)")
     rp.set_defaults(func=cmd_replay)
 
     rep = sub.add_parser("report", help="tables and figures of a campaign")
@@ -131,11 +134,26 @@ def _radii(args: argparse.Namespace, base: dict[str, Any]) -> None:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from pegtube._machine import environment
-    from pegtube.campaign import replay
     from pegtube.campaign.compare import compare_rows, identical, version_differences
+    from pegtube.campaign.runner import replay_episode
     from pegtube.campaign.store import read_environments
 
-    new, old = replay(args.results, args.trial, args.strategy, args.fault)
+    plot = output_path(args.plot, (".png",), "--plot")
+    video = output_path(args.video, (".mp4",), "--video")
+    save = output_path(args.save, (".json",), "--save")
+    if video is not None:
+        require_mujoco()
+    new, old, res = replay_episode(args.results, args.trial, args.strategy, args.fault,
+                                   video=str(video) if video else None)
+    if plot is not None:
+        from pegtube.campaign import find_trial
+        from pegtube.campaign.trial import parts
+        from pegtube.report.episode import plot_episode
+
+        t = find_trial(args.results, args.trial, args.strategy, args.fault)
+        plot_episode(res, *parts(t), t.tilt_deg, str(plot))
+    if save is not None:
+        res.save(save)
     keys = ("success", "outcome", "robot_time_s", "peak_force_n", "hole_direction_deg",
             "true_hole_direction_deg", "searches")
     diffs = compare_rows(new, old) if old is not None else []
@@ -163,6 +181,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         if old is not None and not same_bits:
             for line in versions:
                 print(f"  versions: {line}")
+    say_written(args, plot, video, save)
     if diffs:
         sys.stderr.write("pegtube: replay differs from the stored result\n")
         return 1
