@@ -292,3 +292,29 @@ def test_a_dip_the_exact_model_cannot_make_is_no_hole_edge(width_deg, edge):
         assert est and abs(angle_diff_deg(est.hole_direction_deg, 120.0)) < 3.0
     else:
         assert not est and est.method == "auto:fit" and "shows no hole edge" in est.reason
+
+
+def test_a_flat_noisy_profile_gets_no_confidence():
+    """No edge under the rim: noise only. It was 'auto:argmin, confidence 1.000' for a random
+    direction; the deepest of 720 noisy samples is no dip."""
+    rng = np.random.default_rng(1)
+    a = np.arange(0.0, 360.0, 0.5)
+    est = pt.locate(a, rng.normal(0.0, 0.01, a.size), PEG, TUBE, tilt_deg=TILT)
+    assert est.method == "auto:argmin" and est.confidence < 0.05, (est.method, est.confidence)
+    assert "no dip deeper than the noise" in est.reason
+    near = pt.synthetic_profile(PEG, TUBE, TILT, (-3.0, 2.0), np.random.default_rng(0))  # within the
+    plain = pt.locate(near.alpha_deg, near.depth_mm, PEG, TUBE, tilt_deg=TILT, method="argmin")  # safe offset
+    assert plain.confidence > 0.9 and "noise" not in plain.reason  # a real dip keeps its confidence
+
+
+def test_after_a_fit_the_model_cannot_make_the_fallback_is_not_confident():
+    """The paper's profile located with a wrong tilt (3 deg for 7.5): the fit fails, the cusp test
+    still picks the right minimum, but it may not say 'confidence 1.000' beside 'the exact model
+    does not explain the profile'; it says what to check. With the right tilt: the fit, confident."""
+    real = pt.synthetic_profile(PEG, TUBE, TILT, (-7.53, -7.2), np.random.default_rng(0))
+    wrong = pt.locate(real.alpha_deg, real.depth_mm, PEG, TUBE, tilt_deg=3.0)
+    assert wrong.method == "auto:cusp", wrong.method
+    assert wrong.confidence <= 0.5 and "check the radii and the tilt" in wrong.reason
+    assert "does not explain the profile" in wrong.reason
+    right = pt.locate(real.alpha_deg, real.depth_mm, PEG, TUBE, tilt_deg=TILT)
+    assert right.method == "auto:fit" and right.confidence > 0.9

@@ -150,9 +150,9 @@ def locate_fit(p: CleanProfile, peg: Peg, tube: Tube, tilt_deg: float,
     inlier = np.abs(r_final) < 3.0 * scale
     rms = float(np.sqrt(np.mean(r_final[inlier] ** 2))) if inlier.any() else math.inf
     if inlier.mean() < 0.7 or rms > max(3.0 * p.noise_mm, 0.02):
-        return HoleEstimate.failure(
-            "fit", f"the exact model does not explain the profile (rms {rms:.3f} mm, "
-            f"{100 * inlier.mean():.0f} % inliers)", n)
+        return HoleEstimate(False, math.nan, "fit", reason=(
+            f"the exact model does not explain the profile (rms {rms:.3f} mm, "
+            f"{100 * inlier.mean():.0f} % inliers)"), n_samples=n, details={"model_mismatch": True})
     J = best.jac[inlier]
     dof = max(int(inlier.sum()) - npar, 1)
     s2 = float(np.sum(r_final[inlier] ** 2)) / dof

@@ -176,9 +176,23 @@ def _auto(clean: CleanProfile, runners: dict[str, Callable[[CleanProfile], HoleE
         return _tag(runners["argmin"](clean), "auto:argmin", f"fit failed: {fit.reason}")
     cusp = runners["cusp"](clean)
     if cusp:
-        return _tag(cusp, "auto:cusp", f"fit failed: {fit.reason}")
+        return _tag(_doubted(cusp, fit), "auto:cusp", f"fit failed: {fit.reason}")
     arg = runners["argmin"](clean)
-    return _tag(arg, "auto:argmin", f"fit failed: {fit.reason}; cusp failed: {cusp.reason}")
+    return _tag(_doubted(arg, fit), "auto:argmin", f"fit failed: {fit.reason}; cusp failed: {cusp.reason}")
+
+
+#: the most a fallback's confidence can be when the exact model did not explain the profile
+MISMATCH_CONFIDENCE = 0.5
+
+
+def _doubted(est: HoleEstimate, fit: HoleEstimate) -> HoleEstimate:
+    """A fallback after a fit the exact model could not make: the parts or the tilt given may be
+    wrong (a 3 deg tilt for a 7.5 deg profile gave 'auto:cusp, confidence 1.000'), so its
+    confidence is capped and the reason says what to check."""
+    if not fit.details.get("model_mismatch") or est.confidence <= MISMATCH_CONFIDENCE:
+        return est
+    return HoleEstimate(**{**est.__dict__, "confidence": MISMATCH_CONFIDENCE, "reason": "; ".join(
+        x for x in (est.reason, "confidence capped: check the radii and the tilt given") if x)})
 
 
 def _tag(est: HoleEstimate, method: str, reason: str = "") -> HoleEstimate:

@@ -115,6 +115,16 @@ def _kink_scan(x: NDArray[np.float64], z: NDArray[np.float64], a0s: NDArray[np.f
     return float(rss_all[t]), float(a0s[t]), coefs[t], ata[t]
 
 
+def dip_significance(p: CleanProfile) -> float:
+    """0..1: whether the profile's deepest point is a dip, not noise. Noise alone puts the lowest
+    of N samples about sqrt(2 ln N) sigma below the median (3.6 sigma for 720); a flat noisy
+    profile (no edge under the rim) had confidence 1 for a random direction. A hole's dip is
+    tens to thousands of sigmas deep: 1.0."""
+    z = float(np.median(p.depth_mm) - np.min(p.depth_mm)) / max(p.noise_mm, 1e-9)
+    z_noise = math.sqrt(2.0 * math.log(max(p.depth_mm.size, 2)))
+    return float(1.0 - math.exp(-max(z - z_noise - 1.0, 0.0)))
+
+
 def locate_argmin(p: CleanProfile, outer_rim: bool = True) -> HoleEstimate:
     """The paper's Algorithm III.2: the hole is where the (cleaned) profile is lowest.
 
@@ -132,9 +142,14 @@ def locate_argmin(p: CleanProfile, outer_rim: bool = True) -> HoleEstimate:
             rejected = float(p.alpha_deg[j])
             margin = float(smooth(p)[j] - p.depth_mm[i])
             break
-    # confidence: how many noise sigmas separate the deepest point from the other minimum ...
-    conf = 1.0 if rejected is None else float(1.0 - math.exp(-max(margin, 0.0) / max(p.noise_mm, 1e-4)))
-    reason = ""
+    # confidence: how many noise sigmas separate the deepest point from the other minimum; with
+    # no other minimum, how far the deepest point lies below what the noise alone would reach
+    if rejected is None:
+        conf = dip_significance(p)
+    else:
+        conf = float(1.0 - math.exp(-max(margin, 0.0) / max(p.noise_mm, 1e-4)))
+    reason = "" if conf >= 0.5 or rejected is not None else (
+        "no dip deeper than the noise alone reaches: the direction is a guess")
     details: dict[str, float] = {"depth_mm": float(p.depth_mm[i]), "margin_mm": margin}
     if rejected is not None and outer_rim:
         # ... but the rule "deepest = hole" only holds within the safe offset: beyond it the
