@@ -1,22 +1,36 @@
-"""A parameter sweep over seeded simulated episodes: the engine of cycle_time.py and spiral_pitch.py.
+"""A parameter sweep over seeded simulated episodes: the engine of cycle_time.py, cycle_levers.py and
+spiral_pitch.py.
 
-Every setting runs on the same seeded starts (the paper's Fig. 5 tube and imperfections unless
-told otherwise); each episode's row is appended to the CSV as it finishes, so an interrupted
-sweep keeps what it ran, and ``summarize`` rebuilds the table and the figure from the CSV alone.
+Each setting of a sweep is a pegtube campaign (:class:`pegtube.campaign.CampaignSpec`: the paper's
+Fig. 5 tube and imperfections, friction 0.3, the same seeded starts for every setting, the setting
+in ``search`` and ``strategy_options``), stored in ``docs/cycle_time/<sweep>/<label>_<value>.csv``
+with its spec and environment beside it. So an interrupted sweep resumes where it stopped, any row
+replays alone (``pegtube replay docs/cycle_time/cycle_levers/levers_13.csv --trial 3 --strategy
+depth``), ``make verify-docs`` samples it like every stored campaign, and ``--summarize`` rebuilds
+the table and the figure from the CSVs alone. ``--scheduler tcp://HOST:PORT`` runs it on a Dask
+cluster.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import math
+import re
+import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pegtube.campaign import CampaignSpec, ResultStore, run_campaign
+from pegtube.report.campaign_report import wilson_interval
+
+#: the sweeps' campaign seed: every setting of every sweep runs the same starts
+SEED = 2026
+#: the paper's Fig. 5 tube: r 9.42, R1 9.70, R2 12.65 mm
+PEG_RADIUS_MM, CLEARANCE_MM, WALL_MM = 9.42, 0.28, 2.95
 
 
 @dataclass(frozen=True)
@@ -28,9 +42,18 @@ class Setting:
     strategy: str = "depth"
     options: dict[str, Any] = field(default_factory=dict)
 
+    def campaign(self, trials: int, max_offset_mm: float) -> CampaignSpec:
+        """This setting's campaign: starts uniform in distance from 0 to ``max_offset_mm``."""
+        return CampaignSpec(
+            trials=trials, seed=SEED, strategies=(self.strategy,), peg_radius_mm=PEG_RADIUS_MM,
+            clearance_mm=CLEARANCE_MM, wall_mm=WALL_MM, tilt_deg=7.5,
+            offset_frac=(0.0, max_offset_mm / PEG_RADIUS_MM), friction=0.3, max_search_time_s=0.0,
+            search=dict(self.insertion),
+            strategy_options={self.strategy: dict(self.options)} if self.options else {})
 
-def starts(trials: int, max_offset_mm: float, seed: int = 2026) -> list[tuple[int, float, float]]:
-    """(seed, cx, cy): distances uniform in [0, max_offset_mm], random directions."""
+
+def starts(trials: int, max_offset_mm: float, seed: int = SEED) -> list[tuple[int, float, float]]:
+    """(seed, cx, cy): distances uniform in [0, max_offset_mm], random directions (insert_speed.py)."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(trials):
@@ -39,45 +62,39 @@ def starts(trials: int, max_offset_mm: float, seed: int = 2026) -> list[tuple[in
     return out
 
 
-def episode(job: tuple[Setting, int, float, float]) -> dict[str, float]:
-    setting, seed, cx, cy = job
-    import pegtube as pt
-    from pegtube.control import InsertionConfig, make_strategy
-    from pegtube.sim import run_episode
-
-    res = run_episode(pt.Peg(9.42), pt.Tube(9.70, 12.65), (cx, cy), tilt_deg=7.5, seed=seed,
-                      insertion=InsertionConfig(**setting.insertion),
-                      strategy=make_strategy(setting.strategy, **setting.options))
-    err = (abs((res.hole_direction_deg - res.true_hole_direction_deg + 180.0) % 360.0 - 180.0)
-           if res.hole_direction_deg is not None and res.true_hole_direction_deg is not None else math.nan)
-    return {"value": setting.value, "seed": seed, "offset_mm": math.hypot(cx, cy),
-            "success": float(res.success), "false_success": float(res.extra["false_success"]),
-            "robot_time_s": res.robot_time_s, "searches": float(res.searches),
-            "direction_error_deg": err, "peak_force_n": res.peak_force_n,
-            "peak_true_force_n": res.extra["peak_true_force_n"]}
+def results_path(out: Path, name: str, label: str, setting: Setting) -> Path:
+    """Where one setting's campaign is stored: ``out/name/<label>_<value>.csv``."""
+    slug = re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_")
+    return out / name / f"{slug}_{setting.value:g}.csv"
 
 
-def run(settings: Sequence[Setting], trials: int, max_offset_mm: float, csv_path: Path,
-        workers: int) -> list[dict[str, float]]:
-    """Run every setting on the same starts; rows are saved as they arrive."""
-    jobs = [(s, i, cx, cy) for s in settings for i, cx, cy in starts(trials, max_offset_mm)]
-    csv_path.parent.mkdir(parents=True, exist_ok=True)
+def run(settings: Sequence[Setting], trials: int, max_offset_mm: float, paths: Sequence[Path],
+        workers: int, scheduler: str | None) -> None:
+    """Run (or resume) every setting's campaign on one Dask cluster; rows are saved as they finish."""
+    from dask.distributed import LocalCluster
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=40)
+        scheduler = cluster.scheduler_address
+    try:
+        for s, path in zip(settings, paths, strict=True):
+            print(f"{path.parent.name}/{path.name}: {s.insertion or s.options or 'the defaults'}",
+                  file=sys.stderr)
+            run_campaign(s.campaign(trials, max_offset_mm), path, scheduler=scheduler,
+                         resume=path.exists())
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def read(settings: Sequence[Setting], paths: Sequence[Path]) -> list[dict[str, float]]:
+    """Every stored row, with its setting's value."""
     rows: list[dict[str, float]] = []
-    with ProcessPoolExecutor(workers) as pool, open(csv_path, "w", newline="") as fh:
-        w: csv.DictWriter | None = None
-        for row in pool.map(episode, jobs, chunksize=2):
-            if w is None:
-                w = csv.DictWriter(fh, fieldnames=list(row))
-                w.writeheader()
-            w.writerow(row)
-            fh.flush()
-            rows.append(row)
+    for s, path in zip(settings, paths, strict=True):
+        rows += [{**r, "value": s.value} for r in ResultStore(path).rows()]
     return rows
-
-
-def read(csv_path: Path) -> list[dict[str, float]]:
-    with open(csv_path, newline="") as fh:
-        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
 def summarize(rows: list[dict[str, float]], label: str, unit: str) -> list[dict[str, float]]:
@@ -97,6 +114,19 @@ def summarize(rows: list[dict[str, float]], label: str, unit: str) -> list[dict[
         print(f"{v:>9g} {unit:<2}  {ok:3d}/{len(g):<3d}  {fs:4d}    {med:6.2f} / {p95:6.2f} s"
               f"           {err}              {np.median(f):5.1f} / {f.max():5.1f} N")
         out.append({"value": v, "success": ok / len(g), "median_s": med, "max_force_n": float(f.max())})
+    print(f"\n{label:>12}  success, Wilson 95 %   median robot time, bootstrap 95 %   p10 / p90 / max")
+    for v in sorted({r["value"] for r in rows}, reverse=True):
+        g = [r for r in rows if r["value"] == v]
+        t = np.array([r["robot_time_s"] for r in g if r["success"]])
+        ok = int(sum(r["success"] for r in g))
+        lo, hi = wilson_interval(ok, len(g))
+        if t.size:
+            boot = np.median(np.random.default_rng(0).choice(t, (2000, t.size)), axis=1)
+            ci = f"{np.median(t):5.2f} s [{np.percentile(boot, 2.5):5.2f}, {np.percentile(boot, 97.5):5.2f}]"
+            spread = f"{np.percentile(t, 10):5.2f} / {np.percentile(t, 90):5.2f} / {t.max():5.2f} s"
+        else:
+            ci, spread = f"{'-':>24s}", "-"
+        print(f"{v:>9g} {unit:<2}  {100 * lo:5.1f}-{100 * hi:5.1f} %        {ci}         {spread}")
     return out
 
 
@@ -137,23 +167,30 @@ def plot(summary: list[dict[str, float]], label: str, title: str, path: Path) ->
 
 def main(doc: str, name: str, settings: Sequence[Setting], trials: int, max_offset_mm: float,
          label: str, unit: str, title: str) -> int:
-    """The command line of a sweep script: run (or ``--summarize`` the CSV), print, plot."""
+    """The command line of a sweep script: run (or ``--summarize`` the CSVs), print, plot."""
     from pegtube._machine import machine_line
+    from pegtube.errors import PegtubeError
 
     ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=trials, help="seeded starts per setting")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes")
-    ap.add_argument("--summarize", action="store_true", help="only redraw the table and plot from the CSV")
+    ap.add_argument("--workers", type=int, default=2, help="local worker processes")
+    ap.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask scheduler (default: local workers)")
+    ap.add_argument("--summarize", action="store_true", help="only redraw the table and plot from the CSVs")
     a = ap.parse_args()
     out = Path(__file__).resolve().parent.parent / "docs" / "cycle_time"
-    csv_path, png = out / f"{name}.csv", out / f"{name}.png"
-    if a.summarize:
-        rows = read(csv_path)
-    else:
-        print(machine_line())
-        print(f"{a.trials} seeded starts x {len(settings)} settings, {a.workers} workers")
-        rows = run(settings, a.trials, max_offset_mm, csv_path, a.workers)
+    paths = [results_path(out, name, label, s) for s in settings]
+    try:
+        if not a.summarize:
+            print(machine_line())
+            print(f"{a.trials} seeded starts x {len(settings)} settings, "
+                  f"{a.scheduler or f'{a.workers} workers'}")
+            run(settings, a.trials, max_offset_mm, paths, a.workers, a.scheduler)
+        rows = read(settings, paths)
+    except PegtubeError as exc:
+        print(f"{Path(sys.argv[0]).name}: error: {exc}", file=sys.stderr)
+        return 2
     summary = summarize(rows, label, unit)
+    png = out / f"{name}.png"
     plot(summary, label, title.format(trials=len(rows) // len(settings)), png)
-    print(f"written {csv_path} and {png}")
+    print(f"written {paths[0].parent}/ and {png}")
     return 0

@@ -32,10 +32,12 @@ force-limit abort); see docs/cycle_time.md.
 
 Every other part is the default, including the proof of insertion and every check of the safety
 layer. The paper's Fig. 5 tube, tilt 7.5 deg, the paper's imperfections, friction 0.3, starts
-uniform in distance from 0 to r. Prints the table and the CPU; writes
-``docs/cycle_time/cycle_levers.csv`` (rows saved as they finish) and ``cycle_levers.png``.
+uniform in distance from 0 to r. Prints the table and the CPU; each lever's setting is a campaign,
+stored in ``docs/cycle_time/cycle_levers/levers_K.csv`` (rows saved as they finish, resumed if
+interrupted, each replayable with ``pegtube replay``); the plot is ``cycle_levers.png``.
 ``--final N`` runs only lever 9 (all that keeps the 3 s turn rate and the 0.6 s straightening)
-on N starts (``cycle_fast.csv``); ``--final N --lever K`` lever K (``cycle_lever_K.csv``).
+on N starts (``cycle_fast/levers_9.csv``); ``--final N --lever K`` lever K
+(``cycle_lever_K/levers_K.csv``).
 
 Run: .venv/bin/python benchmarks/cycle_levers.py [--trials 40] [--workers 2] [--summarize]
 """

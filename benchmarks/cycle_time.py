@@ -6,8 +6,9 @@ tilt 7.5 deg, the paper's imperfections, friction 0.3, starts uniform in distanc
 random direction. Everything else is the controller's default (force loop, proof, safety layer).
 2 s is the fastest the safety layer allows (``max_turn_deg_s`` = 180 deg/s).
 
-Prints a table and the CPU; writes ``docs/cycle_time/cycle_time.csv`` (one row per episode, saved
-as it finishes) and ``docs/cycle_time/cycle_time.png``; see docs/cycle_time.md.
+Prints a table and the CPU; each setting is a campaign in ``docs/cycle_time/cycle_time/`` (one row
+per episode, saved as it finishes, replayable with ``pegtube replay``), the plot
+``docs/cycle_time/cycle_time.png``; see docs/cycle_time.md.
 
 Run: .venv/bin/python benchmarks/cycle_time.py [--trials 40] [--workers 2] [--summarize]
 """

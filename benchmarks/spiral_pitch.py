@@ -8,7 +8,7 @@ Same seeded starts for every pitch: the paper's Fig. 5 tube and imperfections, f
 starts uniform in distance from 0 to 0.5 r (the spiral's own range: beyond it the depth search
 wins by far, see the README).
 
-Writes ``docs/cycle_time/spiral_pitch.csv`` and ``.png``.
+Writes a campaign per pitch in ``docs/cycle_time/spiral_pitch/`` and ``spiral_pitch.png``.
 
 Run: .venv/bin/python benchmarks/spiral_pitch.py [--trials 24] [--workers 2] [--summarize]
 """

@@ -157,3 +157,18 @@ def test_verify_docs_replays_a_sample_and_tabulates_it(stored, tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "verify_docs.py"), "--rows", "1", str(bad)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 1 and "peak_force_n: stored" in proc.stdout
+
+
+def test_every_stored_result_in_docs_has_its_spec_and_loads():
+    """Every CSV under docs/ is a campaign that `pegtube replay` and `make verify-docs` can run
+    again (the cycle-time sweeps had no stored spec); each spec loads and names its rows' trials."""
+    from pegtube.campaign import ResultStore, make_trials
+    from pegtube.campaign.store import read_spec, row_key
+
+    files = sorted((ROOT / "docs").rglob("*.csv"))
+    assert len(files) >= 40
+    for f in files:
+        spec = read_spec(f)
+        keys = {t.key for t in make_trials(spec)}
+        rows = ResultStore(f).rows()
+        assert rows and all(row_key(r) in keys for r in rows), f
