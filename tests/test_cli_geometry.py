@@ -40,6 +40,18 @@ def test_profile_csv_and_plot(tmp_path):
     assert png.stat().st_size > 20_000 and png.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_a_tilt_in_radians_and_radii_in_metres_are_pointed_out():
+    """--tilt 0.1309 (7.5 deg in radians) ran with exit 0 and a nonsense profile, silently."""
+    out = run("safe-offset", *PARTS, "--tilt", "0.1309", "--json")
+    assert "warning: --tilt 0.1309: tilts are in degrees; 0.1309 rad would be 7.50 deg" in out.stderr
+    out = run("safe-offset", "--peg-radius", "0.00942", "--inner-radius", "0.0097", "--outer-radius",
+              "0.01265", "--tilt", "7.5", "--json", check=False)
+    assert "--peg-radius 0.00942: radii are in millimetres; 0.00942 m would be 9.42 mm" in out.stderr
+    assert "--outer-radius 0.01265" in out.stderr
+    quiet = run("safe-offset", *PARTS, "--tilt", "7.5", "--json")
+    assert "warning" not in quiet.stderr  # the paper's values: nothing to say
+
+
 def test_safe_offset_json():
     data = json.loads(run("safe-offset", *PARTS, "--tilt", "7.5", "--json").stdout)
     assert data["paper_mm"] == pytest.approx(8.6503, abs=1e-4)

@@ -108,9 +108,31 @@ def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = Tr
                        help="peg tilt from vertical, 0 <= tilt < 45")
 
 
+#: below these a value is more likely radians or metres than degrees or millimetres
+_SMALL_TILT_DEG, _SMALL_RADIUS_MM = 0.5, 0.5
+
+
+def unit_hints(args: argparse.Namespace) -> list[str]:
+    """Warnings for values that look like the wrong unit: a tilt that is a plausible angle in
+    radians, a radius that is a plausible length in metres. They run (a tiny part is allowed)."""
+    out = []
+    tilt = getattr(args, "tilt", None)
+    if tilt is not None and 0.0 < tilt < _SMALL_TILT_DEG:
+        out.append(f"--tilt {tilt:g}: tilts are in degrees; {tilt:g} rad would be "
+                   f"{math.degrees(tilt):.2f} deg (the paper's tilt is 7.5 deg)")
+    for flag, name in (("--peg-radius", "peg_radius"), ("--inner-radius", "inner_radius"),
+                       ("--outer-radius", "outer_radius")):
+        v = getattr(args, name, None)
+        if v is not None and 0.0 < v < _SMALL_RADIUS_MM:
+            out.append(f"{flag} {v:g}: radii are in millimetres; {v:g} m would be {1e3 * v:g} mm")
+    return out
+
+
 def parts(args: argparse.Namespace) -> tuple[Any, Any]:
     from pegtube.geometry import Peg, Tube
 
+    for hint in unit_hints(args):
+        sys.stderr.write(f"pegtube: warning: {hint}\n")
     return Peg(radius_mm=args.peg_radius), Tube(
         inner_radius_mm=args.inner_radius, outer_radius_mm=None if args.plate else args.outer_radius,
         height_mm=args.tube_height, chamfer_mm=args.chamfer, chamfer_angle_deg=args.chamfer_angle)

@@ -446,7 +446,9 @@ class Ros2Robot:
             lambda: stamp_s(self._pose_msg.header) >= want - 1e-9,
             time.monotonic() + self.cfg.timeout_s,
             f"no new pose on {self.cfg.pose_topic} within {self.cfg.timeout_s:g} s: the driver "
-            "stopped, or it does not publish while no target arrives",
+            "stopped, or it does not publish while no target arrives, or it no longer hears this "
+            f"node ({_domain()}, ROS_AUTOMATIC_DISCOVERY_RANGE="
+            f"{_env('ROS_AUTOMATIC_DISCOVERY_RANGE')})",
         )
         # the wrench of the same instant, if it is on its way
         grace = time.monotonic() + 0.5 * self.period_s
