@@ -123,3 +123,31 @@ def test_without_a_prefix_the_message_is_the_dataclass_own():
                      moved={"old_gain": ("inner", "gain", "")})
     with pytest.raises(PegtubeError, match=r"^Inner must be a table"):
         from_mapping(Inner, 3, "")
+
+
+def test_the_fast_preset_is_the_measured_setting_and_keys_override_it():
+    """``preset = "fast"`` is exactly the setting of docs/cycle_time.md's 200-start run (its stored
+    campaign spec) and of the fast fault campaign; ``paper`` is the defaults; other keys of the
+    table override the preset; an unknown name is one line naming the allowed ones."""
+    import tomllib
+    from pathlib import Path
+
+    import pytest
+
+    from pegtube.campaign.store import read_spec
+    from pegtube.control import InsertionConfig
+    from pegtube.control.config import PRESETS
+    from pegtube.errors import PegtubeError
+
+    docs = Path(__file__).parents[1] / "docs"
+    fast = InsertionConfig.from_mapping({"preset": "fast"})
+    measured = read_spec(docs / "cycle_time" / "cycle_lever_13" / "levers_13.csv").search
+    assert fast == InsertionConfig.from_mapping(measured) and set(PRESETS["fast"]) == set(measured)
+    faults = tomllib.loads((docs / "campaigns" / "faults_fast.toml").read_text())["campaign"]["search"]
+    assert fast == InsertionConfig.from_mapping(faults)
+    assert InsertionConfig.from_mapping({"preset": "paper"}) == InsertionConfig()
+    turn3 = InsertionConfig.from_mapping({"preset": "fast", "rotation_time_s": 3.0})
+    assert turn3.rotation_time_s == 3.0 and turn3.insert_speed_mm_s == fast.insert_speed_mm_s == 12.0
+    with pytest.raises(PegtubeError, match=r"cell.toml: \[search\]: preset='quick' is unknown; "
+                                           r"allowed: paper, fast"):
+        InsertionConfig.from_mapping({"preset": "quick"}, "cell.toml: [search]")

@@ -36,6 +36,9 @@ def register(sub: Any) -> None:
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
                     help="a setting of the procedure (InsertionConfig, as in a cell file's [search] "
                          "table), e.g. --set rotation_stop=confident --set rotation_time_s=3; repeatable")
+    sp.add_argument("--preset", choices=("paper", "fast"),
+                    help="a named set of procedure settings (pegtube.control.config.PRESETS); --set "
+                         "overrides it (default: paper, the paper's procedure)")
     sp.add_argument("--json", action="store_true", help="print the result record as JSON")
     sp.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
     sp.add_argument("--video", metavar="FILE.mp4", help="render the episode offscreen")
@@ -43,14 +46,14 @@ def register(sub: Any) -> None:
     sp.set_defaults(func=cmd_simulate)
 
 
-def procedure_settings(items: list[str]) -> Any:
+def procedure_settings(items: list[str], preset: str | None = None) -> Any:
     """InsertionConfig from ``KEY=VALUE`` items (values in TOML: 3, 0.5, true, "confident" or a
-    bare word); one-line errors name the item."""
+    bare word) over a ``preset``; one-line errors name the item."""
     import tomllib
 
     from pegtube.control import InsertionConfig
 
-    data: dict[str, Any] = {}
+    data: dict[str, Any] = {"preset": preset} if preset else {}
     for item in items:
         key, sep, value = item.partition("=")
         key = key.strip()
@@ -81,7 +84,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     plot = output_path(args.plot, (".png", ".pdf", ".svg"), "--plot")
     video = output_path(args.video, (".mp4",), "--video")
     save = output_path(args.save, (".json",), "--save")
-    insertion = procedure_settings(args.settings)
+    insertion = procedure_settings(args.settings, args.preset)
     require_mujoco()
     from pegtube.sim import CellConfig, fault_class
     from pegtube.sim.episode import run_episode
