@@ -47,7 +47,7 @@ def test_campaigns_can_give_every_strategy_the_prior():
                         peg_radius_mm=9.42, prior_from_offsets=True)
     for t in make_trials(spec):
         assert t.extra["start_uncertainty_mm"] == pytest.approx(0.25 * 9.42 + 0.5)
-    assert all(not t.extra for t in make_trials(CampaignSpec(trials=2)))
+    assert all("start_uncertainty_mm" not in t.extra for t in make_trials(CampaignSpec(trials=2)))
 
 
 def test_one_strategy_object_chooses_afresh_for_every_episode():

@@ -32,6 +32,15 @@ def test_help_shows_real_defaults_only():
     out = " ".join(out.split())  # argparse wraps to the terminal width
     assert "(default: None)" not in out and "(default: False)" not in out
     assert "(default: 0.5)" in out and "(default: exact)" in out
+    top = subprocess.run([sys.executable, "-m", "pegtube.cli", "--help"], capture_output=True, text=True,
+                         timeout=60).stdout
+    assert "``" not in top and "Millimetres, degrees and newtons" in top  # no RST markup
+    for cmd in ("locate", "simulate", "campaign", "insert"):  # one default per option, never two
+        text = subprocess.run([sys.executable, "-m", "pegtube.cli", cmd, "--help"], capture_output=True,
+                              text=True, timeout=60).stdout
+        flat = " ".join(text.split())
+        for chunk in flat.split(" --")[1:]:
+            assert chunk.count("(default") <= 1, (cmd, chunk)
 
 
 def test_version_is_printed():

@@ -143,6 +143,32 @@ def test_the_summary_says_which_clearance_and_which_start_error_it_means():
     assert "the commanded offset)" in s_ideal and "positioning error" not in s_ideal
 
 
+def test_cli_simulate_with_the_fast_preset():
+    """--preset fast: the thirteen measured settings in one word (docs/cycle_time.md)."""
+    proc = _cli("simulate", *PARTS, "--offset", "-4", "-3", "--json", "--preset", "fast")
+    assert proc.returncode == 0, proc.stderr
+    rec = json.loads(proc.stdout)
+    assert rec["success"] and rec["robot_time_s"] < 7.0 and rec["phase_times_s"]["rotate"] <= 2.0 + 1e-6
+    bad = _cli("simulate", *PARTS, "--offset", "-4", "-3", "--preset", "quick")
+    assert bad.returncode == 2 and "--preset" in bad.stderr and "fast" in bad.stderr
+
+
+def test_the_force_spike_of_the_turn_is_where_the_rim_crosses_the_holes_edge():
+    """The episode plot explains the turn's force transient (12-13 N read, unexplained before) as
+    the rim passing the profile's cusp at the hole direction: the largest force of the turn comes
+    within 0.1 s of that moment."""
+    from pegtube.report.plots import _time_over_hole
+
+    res = run_episode(PEG, TUBE, FIG5, seed=0)
+    t_edge = _time_over_hole(res, res.trace)
+    rot = next(ph for ph in res.phases if ph.name == "rotate")
+    t = np.asarray(res.trace["time_s"])
+    fz = np.asarray(res.trace["fz_filtered_n"])
+    inside = (t >= rot.start_s + 0.2) & (t <= rot.end_s)  # after the settling's own transient
+    assert t_edge is not None and rot.start_s < t_edge < rot.end_s
+    assert abs(t[inside][np.argmax(fz[inside])] - t_edge) < 0.1
+
+
 def test_cli_simulate_takes_procedure_settings():
     """--set KEY=VALUE reaches the controller: a partial turn of a 3 s rotation."""
     proc = _cli("simulate", *PARTS, "--offset", "-4", "-3", "--json", "--set", "rotation_stop=confident",

@@ -21,7 +21,7 @@ def build_parser() -> Parser:
     """The full ``pegtube`` parser with all subcommands."""
     from pegtube import __version__
 
-    parser = Parser(prog="pegtube", description=__doc__.splitlines()[0])
+    parser = Parser(prog="pegtube", description=__doc__.splitlines()[0].replace("``", ""))
     parser.add_argument("--version", action="version", version=f"pegtube {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
     for group in _GROUPS:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import matplotlib
 
@@ -149,6 +149,24 @@ _PHASE_COLORS = {"approach": "#dddddd", "descend": "#c6dbef", "settle": "#9ecae1
                  "retract": "#fcbba1", "known-hole": "#c7e9c0"}
 
 
+def _time_over_hole(res: Any, trace: dict[str, Any]) -> float | None:
+    """When the turning rim passed the estimated hole direction (the profile's cusp), or None."""
+    hd = getattr(res, "hole_direction_deg", None)
+    phases = [ph for ph in getattr(res, "phases", []) if ph.name == "rotate"]
+    if hd is None or not phases or not trace.get("azimuth_deg"):
+        return None
+    t = np.asarray(trace["time_s"], float)
+    az = np.asarray(trace["azimuth_deg"], float)
+    inside = (t >= phases[0].start_s) & (t <= (phases[0].end_s if np.isfinite(phases[0].end_s) else t[-1]))
+    if inside.sum() < 2:
+        return None
+    turned = np.unwrap(np.radians(az[inside]))
+    turned = np.degrees(turned - turned[0])
+    want = (hd - az[inside][0]) % 360.0
+    k = int(np.searchsorted(np.abs(turned), want))
+    return float(t[inside][k]) if k < inside.sum() else None
+
+
 def episode_figure(result: object, exact: DepthProfile | None = None,
                    paper: DepthProfile | None = None,
                    tube_radii_mm: tuple[float, float | None] | None = None,
@@ -234,6 +252,12 @@ def episode_figure(result: object, exact: DepthProfile | None = None,
             ax_ph.text(0.5 * (ph.start_s + end), y, ph.name, ha="center", va="center",
                        fontsize=7 if narrow else 8, clip_on=False)
         ax_ph.set_ylim(0, 1)
+        t_edge = _time_over_hole(res, trace)
+        if t_edge is not None:  # the force transient of the turn: explained where it happens
+            ax_t.axvline(t_edge, color="crimson", lw=0.9, ls=":")
+            ax_t.annotate("the rim crosses the hole's edge\n(the cusp): the force loop lags it",
+                          (t_edge, 1.0), xycoords=("data", "axes fraction"), xytext=(6, -22),
+                          textcoords="offset points", fontsize=7, color="crimson", va="top")
         handles = ax_t.get_legend_handles_labels()[0] + ax_z.get_legend_handles_labels()[0]
         ax_t.legend(handles, [str(h.get_label()) for h in handles], loc="upper center",
                     bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=8, frameon=False)

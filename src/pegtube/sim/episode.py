@@ -106,6 +106,10 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     return res
 
 
+#: how far the video's camera is from the peg [m]
+FOLLOW_DISTANCE_M = 0.085
+
+
 class _Observed:
     """A robot wrapper that records video frames of the cell and reports progress (same protocol)."""
 
@@ -135,7 +139,14 @@ class _Observed:
                 sys.stderr.write(f"pegtube: {self.video_skipped}\n")
                 self._video = None
             else:
-                self._cam = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
+                # a camera that follows the peg from close by, slightly above the face: the tilt,
+                # the turn and the drop into the hole fill the frame (the scene's fixed "side"
+                # camera sees the whole table, the peg a few pixels wide)
+                self._cam = mujoco.MjvCamera()
+                self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+                self._cam.distance = FOLLOW_DISTANCE_M
+                self._cam.azimuth, self._cam.elevation = 135.0, -28.0
+                self._cam.lookat[:] = self._follow_target()
 
     def __getattr__(self, name: str) -> Any:  # the Robot protocol and the rest: pass through
         return getattr(self.robot, name)
@@ -148,11 +159,19 @@ class _Observed:
         self.robot.cycle()
         self._k += 1
         if self._renderer is not None and self._k % self._every == 0:
+            # smoothed, so that the frame does not jitter with the force loop
+            self._cam.lookat[:] = 0.7 * np.asarray(self._cam.lookat) + 0.3 * self._follow_target()
             self._renderer.update_scene(self.sim.data, camera=self._cam)
             self._frames.append(self._overlay(self._renderer.render().copy()))
         if self.progress is not None and self.sim.time_s() >= self._next_report:
             self.progress(self.sim.time_s())
             self._next_report += 1.0
+
+    def _follow_target(self) -> np.ndarray:
+        """Where the camera looks [m]: the peg's cap centre, not below the tube's face by more than
+        a few millimetres (inside the bore the peg is hidden; the mouth stays in view)."""
+        tip = np.asarray(self.sim.true_tcp_mm(), float) * 1e-3
+        return np.array([tip[0], tip[1], max(tip[2], -0.004) + 0.004])
 
     def _overlay(self, frame: np.ndarray) -> np.ndarray:
         """Robot time, phase and the controller's force, written on the frame."""
