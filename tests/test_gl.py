@@ -28,6 +28,12 @@ def test_choice_of_backend():
     assert choose_backend({"MUJOCO_GL": "disable"}, NONE, False, **LINUX) == (None, None)
     assert choose_backend({}, NONE, False, platform="darwin") == (None, None)
     assert choose_backend({"MUJOCO_GL": "vulkan"}, ALL, False, **LINUX) == (None, None)
+    # a windowed backend without a display: one line of pegtube's, not GLFW's two raw warnings
+    value, warn = choose_backend({"MUJOCO_GL": "glx"}, ALL, False, **LINUX)
+    assert value == "egl" and warn == "pegtube: MUJOCO_GL=glx needs a display (DISPLAY is not set); using egl"
+    assert choose_backend({"MUJOCO_GL": "glfw"}, ALL, True, **LINUX) == (None, None)  # with one: as asked
+    value, warn = choose_backend({"MUJOCO_GL": "glx"}, {**NONE, "glx": True}, False, **LINUX)
+    assert value == "disable" and "needs a display" in warn
 
 
 def run_simulate(tmp_path, env_gl):

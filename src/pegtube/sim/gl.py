@@ -48,9 +48,17 @@ def choose_backend(environ: dict[str, str] | os._Environ[str] | None = None,
     if not plat.startswith("linux") or want in _OFF:
         return None, None
     if want:
-        if want not in _LIBS or have.get(want):
+        windowed = want in ("glx", "glfw")  # these open a window: they need a display
+        if want not in _LIBS or (have.get(want) and (disp or not windowed)):
             return None, None  # loads (or is not a backend name: MuJoCo's own error says so)
         fallbacks = [b for b in ("egl", "osmesa") if b != want]
+        if windowed and have.get(want):  # installed, but no display: GLFW would only warn twice
+            for b in fallbacks:
+                if have.get(b):
+                    return b, f"pegtube: MUJOCO_GL={want} needs a display (DISPLAY is not set); using {b}"
+            return "disable", (f"pegtube: MUJOCO_GL={want} needs a display (DISPLAY is not set) and "
+                               "neither libEGL nor libOSMesa is installed: rendering is off (no videos); "
+                               "the physics is unaffected")
     elif disp:
         return None, None  # MuJoCo's default, GLFW on the display
     else:
