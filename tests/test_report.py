@@ -51,7 +51,7 @@ def test_version_is_printed():
     assert out.returncode == 0 and out.stdout.strip() == f"pegtube {pegtube.__version__}"
 
 
-@pytest.mark.parametrize("name", ["kuka-rsi.toml", "ur-rtde-ft.toml"])
+@pytest.mark.parametrize("name", ["kuka-rsi.toml", "ur-rtde-ft.toml", "ros2.toml"])
 def test_the_example_cell_files_load_and_round_trip(name):
     """The shipped examples are valid cell files (their dry runs are the documented first step)."""
     from pathlib import Path

@@ -348,14 +348,16 @@ def test_a_cancelled_goal_stops_and_retracts():
     assert full["phases"][-2]["name"] == "rotate"  # it stopped where it was
 
 
-def test_a_cell_file_with_kind_ros2_dry_runs_from_the_cli(tmp_path):
-    f = tmp_path / "cell.toml"
-    f.write_text('[robot]\nkind = "ros2"\ntimeout_s = 3.0\n' + GOAL_TOML)
+def test_the_ros2_example_cell_file_dry_runs_as_docs_robots_md_says(tmp_path):
+    """``pegtube insert --config examples/ros2.toml --dry-run``, from the repository's root."""
+    root = Path(__file__).resolve().parents[1]
     proc = subprocess.run(
-        [sys.executable, "-m", "pegtube.cli", "insert", "--config", str(f), "--dry-run", "--json"],
+        [sys.executable, "-m", "pegtube.cli", "insert", "--config", "examples/ros2.toml", "--dry-run",
+         "--json"],
         capture_output=True,
         text=True,
         timeout=240,
+        cwd=root,
     )
     assert proc.returncode == 0, proc.stderr
     rec = json.loads(proc.stdout)
