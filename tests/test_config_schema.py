@@ -136,7 +136,7 @@ def test_the_fast_preset_is_the_measured_setting_and_keys_override_it():
 
     from pegtube.campaign.store import read_spec
     from pegtube.control import InsertionConfig
-    from pegtube.control.config import PRESETS
+    from pegtube.control.presets import PRESETS
     from pegtube.errors import PegtubeError
 
     docs = Path(__file__).parents[1] / "docs"

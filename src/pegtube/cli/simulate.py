@@ -37,7 +37,7 @@ def register(sub: Any) -> None:
                     help="a setting of the procedure (InsertionConfig, as in a cell file's [search] "
                          "table), e.g. --set rotation_stop=confident --set rotation_time_s=3; repeatable")
     sp.add_argument("--preset", choices=("paper", "fast"),
-                    help="a named set of procedure settings (pegtube.control.config.PRESETS); --set "
+                    help="a named set of procedure settings (pegtube.control.presets); --set "
                          "overrides it (default: paper, the paper's procedure)")
     sp.add_argument("--json", action="store_true", help="print the result record as JSON")
     sp.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")

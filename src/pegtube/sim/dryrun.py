@@ -26,15 +26,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pegtube.errors import PegtubeError
+from pegtube.sim.scene import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
 
 if TYPE_CHECKING:
     from pegtube.control.robot import Robot
     from pegtube.robots.cellfile import CellFile
-
-#: the simulated peg's start offset from the tube axis [mm] (the paper's Fig. 5 case)
-DRY_RUN_OFFSET_MM = (-7.53, -7.2)
-#: and its start height above the tube top [mm]
-DRY_RUN_START_Z_MM = 3.0
 
 
 @contextlib.contextmanager

@@ -30,6 +30,11 @@ import numpy as np
 from pegtube.geometry import Peg, Tube
 from pegtube.units import m_from_mm
 
+#: where a dry run's (and a served controller's) simulated peg starts: offset from the tube axis
+#: [mm] (the paper's Fig. 5 case) and height above the tube top [mm]
+DRY_RUN_OFFSET_MM = (-7.53, -7.2)
+DRY_RUN_START_Z_MM = 3.0
+
 
 @dataclass(frozen=True)
 class SceneConfig:

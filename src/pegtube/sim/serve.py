@@ -34,7 +34,7 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
-    from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
+    from pegtube.sim.scene import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
 
     ap = argparse.ArgumentParser(prog="python -m pegtube.sim.serve", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)

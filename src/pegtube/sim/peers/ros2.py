@@ -193,7 +193,7 @@ class Ros2CellNode:
 def main(argv: list[str] | None = None) -> int:
     import pegtube as pt
     from pegtube.sim import CellConfig, SimCell
-    from pegtube.sim.dryrun import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
+    from pegtube.sim.scene import DRY_RUN_OFFSET_MM, DRY_RUN_START_Z_MM
 
     ap = argparse.ArgumentParser(
         prog="python -m pegtube.sim.peers.ros2",
