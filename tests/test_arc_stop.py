@@ -12,7 +12,8 @@ from pegtube.control.arcstop import ArcStop
 from pegtube.estimation import clean_profile, locate_arc
 
 # one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("realtime")
+# the tests on a robot kept to the wall clock run on the real-time worker (make test: -n 2 --dist loadgroup)
+wall_clock = pytest.mark.xdist_group("realtime")
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 
@@ -128,6 +129,7 @@ class WallClockFake(FakeRobot):
         time.sleep(max(0.0, self._next - time.perf_counter()))
 
 
+@wall_clock
 @pytest.mark.slow
 def test_on_a_real_time_robot_the_arc_is_fitted_in_another_process_while_the_turn_goes_on():
     """The fits run in a worker process (the loop is never blocked by them): their answers arrive
@@ -159,6 +161,7 @@ class WorkerKiller(WallClockFake):
         super().cycle()
 
 
+@wall_clock
 @pytest.mark.slow
 def test_a_worker_killed_mid_turn_is_replaced_and_the_episode_inserts():
     """The localization after the turn goes to a new worker while the robot holds (not to a thread
@@ -177,6 +180,7 @@ def test_a_worker_killed_mid_turn_is_replaced_and_the_episode_inserts():
     assert not any(t.name.startswith("pegtube-offloop-thread") for t in threading.enumerate())
 
 
+@wall_clock
 def test_without_a_worker_process_a_real_time_robot_turns_the_whole_circle(monkeypatch):
     """If the worker subprocess cannot be started, the turn is whole and the episode the paper's
     (the localization then runs in a thread)."""

@@ -167,14 +167,19 @@ def test_a_search_table_sets_the_procedure_of_every_trial(tmp_path):
     slow_row, fast_row = run_trial(make_trials(spec)[0]), run_trial(make_trials(fast)[0])
     assert slow_row["success"] and fast_row["success"], (slow_row["outcome"], fast_row["outcome"])
     assert fast_row["robot_time_s"] < slow_row["robot_time_s"] - 2.5  # the 3 s turn
-    cfg = tmp_path / "c.toml"
     for table, needle in (("method = 'fit'", "set by the campaign itself"),
                           ("rotation_time_s = -1", "rotation_time_s"),
                           ("colour = 'red'", "unknown keys ['colour']")):
-        cfg.write_text(f"[campaign]\ntrials = 1\n[campaign.search]\n{table}\n")
-        proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
-        assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
-        assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
+        refused_in_one_line(tmp_path, f"[campaign]\ntrials = 1\n[campaign.search]\n{table}\n", needle)
+
+
+def refused_in_one_line(tmp_path, toml_text, needle):
+    """The campaign CLI refuses the config in one line naming ``needle``, exit 2, no file made."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(toml_text)
+    proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
+    assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
 
 
 def test_strategy_options_reach_the_strategy_of_every_trial_and_bad_ones_are_named(tmp_path):
@@ -194,15 +199,12 @@ def test_strategy_options_reach_the_strategy_of_every_trial_and_bad_ones_are_nam
     assert by_strategy["spiral"].pitch_factor == 2.0
     assert by_strategy["depth"].method == "auto"  # only the spiral's trials get the options
     assert [strategy_for(t).pitch_factor for t in make_trials(base) if t.strategy == "spiral"] == [1.5, 1.5]
-    cfg = tmp_path / "c.toml"
     for table, needle in (("[campaign.strategy_options.spiral]\npitch = 2", "'pitch'"),
                           ("[campaign.strategy_options.force]\nx = 1", "'force' is not one of this campaign"),
                           ("[campaign.strategy_options.depth]\nmethod = 'fit'", "set by the campaign itself"),
                           ("[campaign.strategy_options]\nspiral = 2", "a table of tables")):
-        cfg.write_text(f"[campaign]\ntrials = 1\nstrategies = ['depth', 'spiral']\n{table}\n")
-        proc = cli("campaign", str(cfg), "--out", str(tmp_path / "x.csv"), "--no-progress")
-        assert proc.returncode == 2 and needle in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
-        assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "x.csv").exists()
+        refused_in_one_line(tmp_path, f"[campaign]\ntrials = 1\nstrategies = ['depth', 'spiral']\n{table}\n",
+                            needle)
 
 
 def test_campaigns_have_a_search_budget_by_default_and_stored_specs_keep_theirs(tmp_path):

@@ -7,8 +7,9 @@ import textwrap
 
 import pytest
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("realtime")
+# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist
+# loadgroup): here the dry runs (a paced peer, an F/T box on its own clock); the rest run anywhere
+wall_clock = pytest.mark.xdist_group("realtime")
 
 PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5"]
 CELL = textwrap.dedent("""\
@@ -64,6 +65,7 @@ def test_cell_file_errors_name_the_file_table_and_key(tmp_path, surface, needle)
     assert str(f) in proc.stderr
 
 
+@wall_clock
 def test_insert_with_a_cell_file_dry_run_and_check(tmp_path):
     f = tmp_path / "cell.toml"
     f.write_text(CELL.format(surface="surface_z_mm = 0.0"))
@@ -102,6 +104,7 @@ def test_robot_files(tmp_path):
                    "an RSI context runs at 0.012 s")
 
 
+@wall_clock
 @pytest.mark.slow
 def test_insert_and_check_with_an_external_ft_sensor_dry_run(tmp_path):
     """With ``[ft]`` the force comes only from the (emulated) Net F/T box, read back through pynetft."""
