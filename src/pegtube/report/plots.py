@@ -245,6 +245,8 @@ def episode_figure(result: object, exact: DepthProfile | None = None,
             color = _PHASE_COLORS.get(ph.name, "#eeeeee")
             ax_t.axvspan(ph.start_s, end, color=color, alpha=0.5, lw=0)
             ax_ph.axvspan(ph.start_s, end, color=color, alpha=0.9, lw=0)
+            if end - ph.start_s < 1e-3:
+                continue  # a phase of no robot time (the locate of a simulated cell): no label
             # a label as wide as its phase sits in the middle; narrow ones are staggered
             narrow = (end - ph.start_s) < 0.012 * len(ph.name) * span
             y = (0.78, 0.22)[level % 2] if narrow else 0.5
