@@ -237,6 +237,32 @@ def test_a_second_pose_publisher_arriving_mid_episode_is_refused():
     assert np.all(np.isfinite(z)) and z.max() < 20.0  # the impostor's z = 500 mm was never used
 
 
+def test_a_driver_that_stops_is_a_link_error_that_names_the_domain():
+    """A driver that dies (or a DDS domain that no longer reaches it) is a one-line link error
+    naming what to check: the domain and the discovery range (a ROS 2 dry run with another
+    ROS_DOMAIN_ID said only 'no new pose within 0.5 s')."""
+    node = cell_node()
+    try:
+        with Ros2Robot(CFG, simulated_time=True).connect() as robot:
+            ctl = InsertionController(robot, PEG, TUBE, InsertionConfig(surface_z_mm=0.0))
+            count = {"n": 0}
+
+            def die():
+                count["n"] += 1
+                if count["n"] == 100:
+                    node.p.kill()
+                    node.p.wait(timeout=5)
+
+            robot.on_cycle = die
+            res = ctl.run()
+    finally:
+        node.close()
+    assert not res.success and res.fault == "robot-error", res.outcome
+    assert "no new pose on /pegtube/tcp_pose" in res.outcome, res.outcome
+    assert f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}" in res.outcome
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in res.outcome
+
+
 class Client:
     """An action client in its own context (the test is the user's program)."""
 
