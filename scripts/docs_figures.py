@@ -114,6 +114,7 @@ def episode_figure() -> None:
 def campaign_reports() -> None:
     from pegtube.campaign import ResultStore
     from pegtube.campaign.runner import load_spec
+    from pegtube.campaign.store import read_environments
     from pegtube.report.campaign_report import write_report
 
     for csv_path in sorted((DOCS / "campaigns").glob("*.csv")):
@@ -122,7 +123,7 @@ def campaign_reports() -> None:
         rows = store.rows()
         write_report(rows, DOCS / "campaigns" / f"{name}_figures", DOCS / "campaigns" / f"{name}_report.html",
                      spec=load_spec(csv_path), problems=store.problems,
-                     source=str(csv_path.relative_to(ROOT)))
+                     source=str(csv_path.relative_to(ROOT)), environments=read_environments(csv_path))
         print(f"docs/campaigns/{name}_figures, {name}_report.html: {len(rows)} rows"
               + (f", {len(store.problems)} skipped" if store.problems else ""))
     shutil.copy(DOCS / "campaigns" / "compare_figures" / "time_to_insert.png",
