@@ -6,7 +6,7 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from pegtube.campaign.spec import CampaignSpec, TrialSpec, make_trials
 from pegtube.campaign.store import ResultStore, read_spec, row_key
@@ -131,13 +131,23 @@ def find_trial(results: str | Path, trial: int, strategy: str, fault: str = "non
 def replay(results: str | Path, trial: int, strategy: str,
            fault: str = "none") -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Run one stored trial again; returns (new row, stored row or None)."""
-    new, stored, _ = replay_episode(results, trial, strategy, fault)
-    return new, stored
+    r = replay_episode(results, trial, strategy, fault)
+    return r.row, r.stored
+
+
+class Replayed(NamedTuple):
+    """A stored trial run again: its new row, the stored row (None if the file has none), the
+    episode result and the trial."""
+
+    row: dict[str, Any]
+    stored: dict[str, Any] | None
+    episode: Any
+    trial: TrialSpec
 
 
 def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = "none",
-                   video: str | None = None) -> tuple[dict[str, Any], dict[str, Any] | None, Any]:
-    """Run one stored trial again, optionally filmed; (new row, stored row or None, the episode)."""
+                   video: str | None = None) -> Replayed:
+    """Run one stored trial again, optionally filmed."""
     import time
 
     from pegtube.campaign.trial import episode, result_row
@@ -146,7 +156,7 @@ def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = 
     stored = next((r for r in ResultStore(results).rows() if row_key(r) == t.key), None)
     t0 = time.perf_counter()
     res = episode(t, video)
-    return result_row(t, res, t0), stored, res
+    return Replayed(result_row(t, res, t0), stored, res, t)
 
 
 def same_result(a: dict[str, Any], b: dict[str, Any]) -> bool:

@@ -143,14 +143,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
     save = output_path(args.save, (".json",), "--save")
     if video is not None:
         require_mujoco()
-    new, old, res = replay_episode(args.results, args.trial, args.strategy, args.fault,
-                                   video=str(video) if video else None)
+    new, old, res, t = replay_episode(args.results, args.trial, args.strategy, args.fault,
+                                      video=str(video) if video else None)
     if plot is not None:
-        from pegtube.campaign import find_trial
         from pegtube.campaign.trial import parts
         from pegtube.report.episode import plot_episode
 
-        t = find_trial(args.results, args.trial, args.strategy, args.fault)
         plot_episode(res, *parts(t), t.tilt_deg, str(plot))
     if save is not None:
         res.save(save)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import functools
 import os
 import pickle
 import subprocess
@@ -119,7 +120,6 @@ _state = threading.Lock()
 _current: Worker | None = None
 _tried = False
 _replacing: Future[Worker | None] | None = None
-_threads_pool: ThreadPoolExecutor | None = None
 
 
 def start_worker() -> Worker | None:
@@ -141,12 +141,9 @@ def worker() -> Worker | None:
         return _current
 
 
+@functools.lru_cache(maxsize=1)
 def _threads() -> ThreadPoolExecutor:
-    global _threads_pool
-    with _state:
-        if _threads_pool is None:
-            _threads_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pegtube-offloop-thread")
-        return _threads_pool
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="pegtube-offloop-thread")
 
 
 def _replace() -> Worker | None:
