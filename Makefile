@@ -14,15 +14,15 @@ OUT ?= demo-output
 .PHONY: demo test ros2 lint typecheck pytest bench benchmark figures verify-docs lock clean
 
 $(DEMO_STAMP): pyproject.toml constraints.txt
-	@echo "== setting up $(VENV) for the demo: numpy, scipy, numba, matplotlib, MuJoCo (pinned in constraints.txt)"
+	@echo "== setting up $(VENV) for the demo: numpy, scipy, numba, matplotlib, MuJoCo, MCAP (pinned in constraints.txt)"
 	$(PY) -m venv $(VENV)
 	$(PIP) --quiet --upgrade pip
-	$(PIP) -e '.[sim]' -c constraints.txt
+	$(PIP) -e '.[sim,logs]' -c constraints.txt
 	touch $@
 
 $(STAMP): $(DEMO_STAMP)
 	@echo "== adding Dask, the ROS 2 wheels, the third-party peers and the dev tools (pinned in constraints.txt)"
-	$(PIP) -e '.[sim,campaign,ros2,ros2-build,dev]' -c constraints.txt
+	$(PIP) -e '.[sim,logs,campaign,ros2,ros2-build,dev]' -c constraints.txt
 	touch $@
 
 # pegtube's ROS 2 action type, built with cmake and a C/C++ compiler (only what uses ROS 2 needs it)

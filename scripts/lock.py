@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 LOCK = ROOT / "constraints.txt"
-EXTRAS = "sim,campaign,ros2,ros2-build,dev"
+EXTRAS = "sim,logs,campaign,ros2,ros2-build,dev"
 
 
 def read_lock(path: Path) -> dict[str, str]:

@@ -304,7 +304,7 @@ class Client:
         self.ctx.shutdown()
 
 
-def serve():
+def serve(*params):
     return Proc(
         "-m",
         "pegtube.cli",
@@ -313,14 +313,16 @@ def serve():
         "240",
         "-p",
         "timeout_s:=3.0",
+        *(x for p in params for x in ("-p", p)),
         ready="offers insert",
     )
 
 
-def test_the_action_inserts_with_feedback_and_says_why_a_goal_is_bad():
+def test_the_action_inserts_with_feedback_and_says_why_a_goal_is_bad(tmp_path):
+    """... and logs the episode in MCAP where its node's ``log_dir`` parameter says."""
     from action_msgs.msg import GoalStatus
 
-    node, server = cell_node(), serve()
+    node, server = cell_node(), serve(f"log_dir:={tmp_path}")
     client = Client()
     try:
         bad = client.send(GOAL_TOML.replace("tilt_deg = 7.5", "tilt_deg = '7.5'"))
@@ -349,6 +351,15 @@ def test_the_action_inserts_with_feedback_and_says_why_a_goal_is_bad():
     last_rot = [f for f in client.feedback if f.phase == "rotate"][-1]
     assert len(last_rot.alpha_deg) == len(last_rot.depth_mm) > 100  # the profile so far
     assert 0.2 < min(last_rot.depth_mm) < 1.4
+    logs = sorted(tmp_path.glob("goal_*.mcap"))  # the refused goals moved nothing: no log
+    assert len(logs) == 1
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader(logs) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    # one pose per command the loop sent (a success has no retract: one wrench with each)
+    assert counts["/pegtube/tcp_pose"] == counts["/pegtube/wrench"] == full["loop"]["cycles"]
+    assert counts["/pegtube/profile"] == len(full["profile"]["alpha_deg"]) and not counts["/pegtube/log"]
 
 
 def test_a_cancelled_goal_stops_and_retracts():
@@ -482,3 +493,6 @@ def test_the_node_reads_its_limits_as_a_table_and_names_a_moved_or_unknown_param
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "workspace_mm has moved: set limits.workspace_mm" in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "pegtube.cli", "ros2-serve", "-p", "log_dir:=/no/such/dir"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "log_dir='/no/such/dir' is not a folder" in proc.stderr, proc.stderr

@@ -8,6 +8,7 @@
 pegtube:
   ros__parameters:
     action_name: insert
+    log_dir: ""                            # each goal's episode logged in MCAP here (docs/logs.md); "" none
     pose_topic: /pegtube/tcp_pose          # geometry_msgs/PoseStamped: the TCP (peg cap centre) in base_frame
     wrench_topic: /pegtube/wrench          # geometry_msgs/WrenchStamped, in base_frame or tool_frame
     target_topic: /pegtube/target_pose     # geometry_msgs/PoseStamped: the Cartesian controller's target

@@ -68,8 +68,14 @@ def simulation_demo(out: Path, video: bool = True, seed: int = 0) -> bool:
         elif round(t) % 3 == 0:
             print(msg, flush=True)
 
-    res = run_episode(PAPER_PEG, PAPER_TUBE, PAPER_OFFSET_MM, tilt_deg=PAPER_TILT_DEG, seed=seed,
-                      video=out / "episode.mp4" if video else None, progress=progress)
+    from contextlib import nullcontext
+
+    from pegtube.logs import EpisodeLog, logging_available
+
+    logged = logging_available()  # the demo's set-up has the MCAP libraries; a library install may not
+    with EpisodeLog(out / "episode.mcap", PAPER_PEG.radius_mm) if logged else nullcontext() as log:
+        res = run_episode(PAPER_PEG, PAPER_TUBE, PAPER_OFFSET_MM, tilt_deg=PAPER_TILT_DEG, seed=seed,
+                          video=out / "episode.mp4" if video else None, progress=progress, recorder=log)
     wall = time.perf_counter() - t0
     if tty:
         sys.stdout.write("\r" + " " * 50 + "\r")
@@ -79,8 +85,11 @@ def simulation_demo(out: Path, video: bool = True, seed: int = 0) -> bool:
     print(f"wall time          {wall:.1f} s (real-time factor {res.robot_time_s / wall:.1f}"
           f"{' incl. video rendering' if video else ''})")
     written = ["episode.png", "episode.json"] + (["episode.mp4"] if video and "video_skipped" not in res.extra
-                                                 else [])
+                                                 else []) + (["episode.mcap"] if logged else [])
     print(f"written            {', '.join(str(out / w) for w in written)}")
+    if logged:
+        print("                   (episode.mcap: every cycle in ROS 2 types, for Foxglove, PlotJuggler or "
+              "ros2 bag; docs/logs.md)")
     return res.success
 
 

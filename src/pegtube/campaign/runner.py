@@ -146,8 +146,8 @@ class Replayed(NamedTuple):
 
 
 def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = "none",
-                   video: str | None = None) -> Replayed:
-    """Run one stored trial again, optionally filmed."""
+                   video: str | None = None, recorder: Any = None) -> Replayed:
+    """Run one stored trial again, optionally filmed and logged (``recorder``)."""
     import time
 
     from pegtube.campaign.trial import episode, result_row
@@ -155,8 +155,32 @@ def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = 
     t = find_trial(results, trial, strategy, fault)
     stored = next((r for r in ResultStore(results).rows() if row_key(r) == t.key), None)
     t0 = time.perf_counter()
-    res = episode(t, video)
+    res = episode(t, video, recorder)
     return Replayed(result_row(t, res, t0), stored, res, t)
+
+
+def log_trials(results: str | Path, log_dir: Path, which: str = "failures",
+               progress: Callable[[str], None] | None = None) -> list[tuple[Path, bool]]:
+    """Replay stored trials with an MCAP log each: the failures (``which="failures"``) or all.
+
+    A replay is the same episode (the cell is seeded): it is checked against its row, and the
+    log is named ``<strategy>_<fault>_<trial>.mcap`` in ``log_dir``. Returns each log with whether
+    its replay matched the row.
+    """
+    from pegtube.logs import EpisodeLog
+
+    rows = [r for r in ResultStore(results).rows() if which == "all" or r["success"] is not True]
+    out = []
+    for k, r in enumerate(rows, 1):
+        trial, strategy, fault = row_key(r)
+        path = log_dir / f"{strategy}_{fault}_{trial}.mcap"
+        with EpisodeLog(path, float(r["peg_radius_mm"])) as log:
+            rep = replay_episode(results, trial, strategy, fault, recorder=log)
+        ok = same_result(rep.row, r)
+        out.append((path, ok))
+        if progress is not None:
+            progress(f"logged {k}/{len(rows)}: {path}" + ("" if ok else " (the replay differs from its row)"))
+    return out
 
 
 def same_result(a: dict[str, Any], b: dict[str, Any]) -> bool:

@@ -47,8 +47,9 @@ def parts(t: TrialSpec) -> tuple[Peg, Tube]:
                                       chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
 
 
-def episode(t: TrialSpec, video: str | None = None) -> Any:
-    """Simulate the trial's episode (an :class:`~pegtube.control.EpisodeResult`), optionally filmed."""
+def episode(t: TrialSpec, video: str | None = None, recorder: Any = None) -> Any:
+    """Simulate the trial's episode (an :class:`~pegtube.control.EpisodeResult`), optionally filmed
+    and logged (``recorder``: an :class:`~pegtube.logs.EpisodeLog`)."""
     from pegtube.sim import CellConfig, Imperfections, fault_class
     from pegtube.sim.episode import run_episode
 
@@ -65,7 +66,7 @@ def episode(t: TrialSpec, video: str | None = None) -> Any:
                            "start_uncertainty_mm": t.extra.get("start_uncertainty_mm"),
                            "start_sigma_mm": t.extra.get("start_sigma_mm"),
                            "max_search_time_s": t.extra.get("max_search_time_s")}, "search"),
-                       strategy=strategy_for(t), video=video)
+                       strategy=strategy_for(t), video=video, recorder=recorder)
 
 
 def run_trial(t: TrialSpec) -> dict[str, Any]:

@@ -183,3 +183,53 @@ def require_mujoco() -> None:
         mujoco_module()
     except (ImportError, RuntimeError, OSError, AttributeError) as exc:
         raise PegtubeError(f"MuJoCo cannot start: {exc} (MUJOCO_GL allows egl, osmesa or glfw)") from None
+
+
+def add_log_options(p: argparse.ArgumentParser) -> None:
+    """``--log FILE.mcap`` and ``--view [PORT]`` (docs/logs.md)."""
+    p.add_argument("--log", metavar="FILE.mcap",
+                   help="log every control cycle and event in MCAP with ROS 2 message types (Foxglove, "
+                        "PlotJuggler, ros2 bag; docs/logs.md)")
+    p.add_argument("--view", type=port, nargs="?", const=8765, metavar="PORT",
+                   help="serve the same channels live on 127.0.0.1:PORT while it runs (Foxglove's "
+                        "WebSocket protocol; PORT 8765 if not given)")
+
+
+def open_log(args: argparse.Namespace, peg_radius_mm: float, *, lossless: bool) -> Any:
+    """The episode log ``--log``/``--view`` ask for (a context manager giving it, or None).
+
+    Opened before anything moves: a bad path or a taken port is a one-line error then.
+    """
+    import contextlib
+
+    if args.log is None and args.view is None:
+        return contextlib.nullcontext(None)
+    from pegtube.logs import EpisodeLog, check_log_path
+
+    if args.log is not None:
+        check_log_path(args.log)
+    log = EpisodeLog(args.log, peg_radius_mm, lossless=lossless, view_port=args.view)
+    if log.url is not None:
+        out = sys.stderr if getattr(args, "json", False) else sys.stdout
+        print(f"live view at {log.url} (Foxglove: Open connection > Foxglove WebSocket; layout "
+              "docs/foxglove-layout.json)", file=out, flush=True)
+    return _closing_log(log, args)
+
+
+def _closing_log(log: Any, args: argparse.Namespace) -> Any:
+    import contextlib
+
+    @contextlib.contextmanager
+    def cm() -> Any:
+        try:
+            yield log
+        finally:
+            log.close()
+    return cm()
+
+
+def say_logged(args: argparse.Namespace, log: Any) -> None:
+    """"written FILE.mcap (what it holds)", after the other files a command wrote."""
+    if log is not None and log.path is not None:
+        out = sys.stderr if getattr(args, "json", False) else sys.stdout
+        print(f"written {log.path} ({log.summary})", file=out)

@@ -5,9 +5,19 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
-from pegtube.cli._common import finite, nonneg_int, output_path, require_mujoco, say_written
+from pegtube.cli._common import (
+    add_log_options,
+    finite,
+    nonneg_int,
+    open_log,
+    output_path,
+    require_mujoco,
+    say_logged,
+    say_written,
+)
 from pegtube.errors import PegtubeError
 
 
@@ -58,6 +68,11 @@ def register(sub: Any) -> None:
                     help="serve Dask's dashboard here (e.g. 127.0.0.1:8787); default: none")
     cp.add_argument("--resume", action="store_true", help="continue an interrupted campaign")
     cp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cp.add_argument("--log-dir", metavar="DIR",
+                    help="after the campaign, replay the trials --log-trials names with an MCAP log each, "
+                         "DIR/<strategy>_<fault>_<trial>.mcap (docs/logs.md)")
+    cp.add_argument("--log-trials", choices=("failures", "all"), default="failures",
+                    help="which trials --log-dir logs (default: failures)")
     cp.set_defaults(func=cmd_campaign)
 
     rp = sub.add_parser("replay", help="run one stored campaign trial again, alone")
@@ -69,10 +84,13 @@ def register(sub: Any) -> None:
     rp.add_argument("--plot", metavar="FILE.png", help="the episode's figure (profile, force, path)")
     rp.add_argument("--video", metavar="FILE.mp4", help="film the episode (offscreen rendering)")
     rp.add_argument("--save", metavar="FILE.json", help="the whole episode result (trace, events)")
+    add_log_options(rp)
     rp.set_defaults(func=cmd_replay)
 
-    rep = sub.add_parser("report", help="tables and figures of a campaign")
-    rep.add_argument("results", metavar="RESULTS.csv", help="the campaign's results file")
+    rep = sub.add_parser("report", help="tables and figures of a campaign, or the figure of an episode log")
+    rep.add_argument("results", metavar="RESULTS.csv|EPISODE.mcap",
+                     help="the campaign's results file, or an episode log (--log)")
+    rep.add_argument("--plot", metavar="FILE.png", help="an episode log's figure (profile, force, path)")
     rep.add_argument("--html", metavar="report.html", help="self-contained HTML report")
     rep.add_argument("--out", metavar="DIR", help="write the figures (PNG) and report.md here")
     rep.set_defaults(func=cmd_report)
@@ -103,10 +121,56 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.ideal:
         base["ideal"] = True
     spec = CampaignSpec.from_mapping(base)
+    log_dir = _log_dir(args.log_dir)
     n = run_campaign(spec, args.out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
                      progress=not args.no_progress, dashboard=args.dashboard)
     print(f"{n} trials run; results in {args.out}")
+    if log_dir is not None:
+        from pegtube.campaign.runner import log_trials
+
+        logged = log_trials(args.out, log_dir, args.log_trials, progress=print)
+        same = sum(ok for _, ok in logged)
+        print(f"{len(logged)} trials logged in {log_dir} ({same} replayed the same as their rows)")
     return 0
+
+
+def _report_log(args: argparse.Namespace) -> int:
+    """``report EPISODE.mcap --plot FILE.png``: the episode figure from its log."""
+    from pegtube.logs import logging_available
+
+    plot = output_path(args.plot, (".png", ".pdf", ".svg"), "--plot")
+    if plot is None:
+        raise PegtubeError(f"{args.results}: an episode log's report is its figure: give --plot FILE.png")
+    if not Path(args.results).is_file():
+        raise PegtubeError(f"{args.results!r}: no such file")
+    if not logging_available():
+        raise PegtubeError("reading an episode log needs the MCAP libraries: pip install 'pegtube[logs]'")
+    from pegtube.logs.read import read_episode
+    from pegtube.report.episode import plot_episode
+
+    res, peg, tube, tilt = read_episode(args.results)
+    plot_episode(res, peg, tube, tilt, str(plot))
+    print(f"{args.results}: {res.outcome} after {res.robot_time_s:.2f} s robot time, "
+          f"{len(res.trace['time_s'])} cycles")
+    say_written(args, plot)
+    return 0
+
+
+def _log_dir(path: str | None) -> Path | None:
+    """``--log-dir``: a folder for the logs (made if its parent exists), checked before the campaign."""
+    if path is None:
+        return None
+    from pegtube.logs import logging_available
+
+    d = Path(path)
+    if not d.parent.is_dir():
+        raise PegtubeError(f"--log-dir {path!r}: the folder {str(d.parent)!r} does not exist")
+    if d.exists() and not d.is_dir():
+        raise PegtubeError(f"--log-dir {path!r} is a file; give a folder")
+    if not logging_available():
+        raise PegtubeError("--log-dir needs the MCAP libraries: pip install 'pegtube[logs]'")
+    d.mkdir(exist_ok=True)
+    return d
 
 
 def _radii(args: argparse.Namespace, base: dict[str, Any]) -> None:
@@ -135,7 +199,7 @@ def _radii(args: argparse.Namespace, base: dict[str, Any]) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from pegtube._machine import environment
     from pegtube.campaign.compare import compare_rows, identical, version_differences
-    from pegtube.campaign.runner import replay_episode
+    from pegtube.campaign.runner import find_trial, replay_episode
     from pegtube.campaign.store import read_environments
 
     plot = output_path(args.plot, (".png",), "--plot")
@@ -143,8 +207,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
     save = output_path(args.save, (".json",), "--save")
     if video is not None:
         require_mujoco()
-    new, old, res, t = replay_episode(args.results, args.trial, args.strategy, args.fault,
-                                      video=str(video) if video else None)
+    t = find_trial(args.results, args.trial, args.strategy, args.fault)
+    with open_log(args, t.peg_radius_mm, lossless=True) as log:
+        new, old, res, t = replay_episode(args.results, args.trial, args.strategy, args.fault,
+                                          video=str(video) if video else None, recorder=log)
     if plot is not None:
         from pegtube.campaign.trial import parts
         from pegtube.report.episode import plot_episode
@@ -180,6 +246,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
             for line in versions:
                 print(f"  versions: {line}")
     say_written(args, plot, video, save)
+    say_logged(args, log)
     if diffs:
         sys.stderr.write("pegtube: replay differs from the stored result\n")
         return 1
@@ -187,6 +254,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    if str(args.results).endswith(".mcap"):
+        return _report_log(args)
+    if args.plot:
+        raise PegtubeError("--plot draws an episode log (EPISODE.mcap); a campaign's figures: --out DIR")
     from pegtube.campaign import ResultStore
     from pegtube.campaign.runner import load_spec
     from pegtube.report.campaign_report import write_report

@@ -16,7 +16,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from pegtube.cli._common import add_parts, finite, nonneg_int, output_path, port, positive, say_written
+from pegtube.cli._common import (
+    add_log_options,
+    add_parts,
+    finite,
+    nonneg_int,
+    open_log,
+    output_path,
+    port,
+    positive,
+    say_logged,
+    say_written,
+)
 from pegtube.errors import PegtubeError
 
 KINDS = ("kuka-rsi", "ur-rtde", "ros2")  # pegtube.robots.cellfile.ROBOT_KINDS, not imported to start fast
@@ -160,6 +171,7 @@ def register(sub: Any) -> None:
     ip.add_argument("--json", action="store_true", help="print the result record as JSON")
     ip.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
     ip.add_argument("--save", metavar="FILE.json", help="save the full result record")
+    add_log_options(ip)
     ip.set_defaults(func=cmd_insert)
     _attach_default_texts(ip)
 
@@ -369,8 +381,6 @@ def describe_link(cell: Any) -> str:
 
 
 def cmd_insert(args: argparse.Namespace) -> int:
-    from pegtube.control import InsertionController, RobotError
-
     if args.print_config:
         return print_config(args)
     plot = output_path(args.plot, (".png", ".pdf", ".svg"), "--plot")
@@ -380,21 +390,42 @@ def cmd_insert(args: argparse.Namespace) -> int:
         from pegtube.cli._common import require_mujoco
 
         require_mujoco()
-    prepare_link(cell, args)
-    if not (args.dry_run and cell.ft is None):  # a lock-step dry run keeps no clock
-        say(args, f"control loop: {loop_priority(cell, args)}")
-    where = "dry run: on 127.0.0.1 against the simulated cell" if args.dry_run else describe_link(cell)
-    say(args, f"connecting to the {cell.kind} link ({where})")
+    lock_step = args.dry_run and cell.ft is None  # a lock-step dry run keeps no clock
+    # the log's writer starts first: at normal priority, ready before anything moves
+    with open_log(args, cell.peg.radius_mm, lossless=lock_step) as log:
+        prepare_link(cell, args)
+        if not lock_step:
+            say(args, f"control loop: {loop_priority(cell, args)}")
+        where = "dry run: on 127.0.0.1 against the simulated cell" if args.dry_run else describe_link(cell)
+        say(args, f"connecting to the {cell.kind} link ({where})")
+        res = _run_insert(cell, args, log)
+    if res is None:
+        return 1
+    code = _insert_done(cell, args, res, plot, save)
+    say_logged(args, log)
+    return code
+
+
+def _run_insert(cell: Any, args: argparse.Namespace, log: Any) -> Any:
+    """One insertion on the cell's link; None if the link failed (said on stderr)."""
+    from pegtube.control import InsertionController, RobotError
+
     try:
         with open_link(cell, args) as robot:
             res = InsertionController(robot, cell.peg, cell.tube, cell.insertion,
-                                      log=None if args.json else print, strategy=cell.make_strategy()).run()
+                                      log=None if args.json else print, strategy=cell.make_strategy(),
+                                      recorder=log).run()
             truth = getattr(robot, "dry_run_truth", None)
         if truth is not None:  # a dry run: the simulator knows the truth
             res.extra.update(truth())
     except RobotError as exc:
         sys.stderr.write(f"pegtube: robot link failed: {exc}\n")
-        return 1
+        return None
+    return res
+
+
+def _insert_done(cell: Any, args: argparse.Namespace, res: Any, plot: Any, save: Any) -> int:
+    """Save, plot and print an insertion's result; the exit code."""
     if save:
         res.save(save)
     if plot:

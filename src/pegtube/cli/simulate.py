@@ -9,13 +9,16 @@ import sys
 from typing import Any
 
 from pegtube.cli._common import (
+    add_log_options,
     add_parts,
     finite,
     nonneg_int,
+    open_log,
     output_path,
     parts,
     progress_printer,
     require_mujoco,
+    say_logged,
     say_written,
 )
 from pegtube.errors import PegtubeError
@@ -43,6 +46,7 @@ def register(sub: Any) -> None:
     sp.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
     sp.add_argument("--video", metavar="FILE.mp4", help="render the episode offscreen")
     sp.add_argument("--save", metavar="FILE.json", help="save the full result record")
+    add_log_options(sp)
     sp.set_defaults(func=cmd_simulate)
 
 
@@ -93,8 +97,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.ideal:
         cell = cell.ideal()
     progress = progress_printer("simulating")
-    res = run_episode(peg, tube, tuple(args.offset), tilt_deg=args.tilt, seed=args.seed, cell=cell,
-                      insertion=insertion, video=video, progress=progress)
+    with open_log(args, peg.radius_mm, lossless=True) as log:
+        res = run_episode(peg, tube, tuple(args.offset), tilt_deg=args.tilt, seed=args.seed, cell=cell,
+                          insertion=insertion, video=video, progress=progress, recorder=log)
     if sys.stderr.isatty():
         sys.stderr.write("\r" + " " * 40 + "\r")
     if save:
@@ -112,4 +117,5 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if math.hypot(*args.offset) < 1e-9:
             print("note               the start is on the axis: the true hole direction is undefined")
     say_written(args, save, plot, video)
+    say_logged(args, log)
     return 0 if res.success else 1

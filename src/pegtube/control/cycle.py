@@ -38,6 +38,7 @@ from pegtube.control.outcome import Abort, EpisodeResult, FaultKind, PhaseRecord
 from pegtube.control.phase import AFTER_SEARCH, PHASE_IDS, Phase
 from pegtube.control.reading import TRACE_KEYS, Reading
 from pegtube.control.realtime import LoopTimer
+from pegtube.control.record import NO_RECORDER, Recorder
 from pegtube.control.robot import Robot, ToolPose, rot_from_tool, waits_for_controller
 from pegtube.control.safety import (
     ClockMonitor,
@@ -81,6 +82,8 @@ class Cycle:
         #: the robot's clock waits for us (a simulator): long work is done in place, else off the loop
         self.in_place = waits_for_controller(robot)
         self._log_cb = log
+        #: what every cycle and event is told to (an episode log); it never makes the loop wait
+        self.recorder: Recorder = NO_RECORDER
         self.res = EpisodeResult()
         self.phase = Phase.TARE
         self.timer = LoopTimer(self.period_s)
@@ -128,7 +131,9 @@ class Cycle:
     def begin(self, phase: Phase) -> None:
         self.end_phase()
         self.phase = phase
-        self.res.phases.append(PhaseRecord(phase.value, self.robot_time()))
+        t = self.robot_time()
+        self.res.phases.append(PhaseRecord(phase.value, t))
+        self.recorder.note("phase", t, {"phase": phase.value})
 
     def end_phase(self) -> None:
         if self.res.phases and math.isnan(self.res.phases[-1].end_s):
@@ -148,8 +153,10 @@ class Cycle:
         return t if math.isfinite(t) else math.nan
 
     def log(self, msg: str) -> None:
-        line = f"[{self.robot_time():7.3f} s] {self.phase.value:10s} {msg}"
+        t = self.robot_time()
+        line = f"[{t:7.3f} s] {self.phase.value:10s} {msg}"
         self.res.log.append(line)
+        self.recorder.note("event", t, {"phase": self.phase.value, "text": msg})
         if self._log_cb is not None:
             self._log_cb(line)
 
@@ -187,10 +194,12 @@ class Cycle:
         set-point's limits, the clock, a finite pose. Nothing is traced."""
         self.limits.check(self.cmd, target)
         self.send(target)
-        self.clock.update(float(self.robot.time_s()))
+        t = float(self.robot.time_s())
+        self.clock.update(t)
         m = self.robot.read_pose()
         check_pose_finite(m)
         self.last = m
+        self.recorder.pose_only(t, m, self.cmd)
         return m
 
     def admittance(self, force_n: float, max_speed_mm_s: float, integral: bool = True) -> Admittance:
@@ -257,8 +266,9 @@ class Cycle:
         fresh = self.wrench_age.check(raw_w, filt_w)
         self.frozen.update(raw_w, self.period_s)
         bias = self.bias(m)
-        raw = raw_w.as_array() - bias
-        force = filt_w.as_array() - bias
+        raw_read, filt_read = raw_w.as_array(), filt_w.as_array()
+        raw = raw_read - bias
+        force = filt_read - bias
         guarded = self.spikes.filter(force) if check_force else force
         self.res.path_length_mm += math.dist((m.x_mm, m.y_mm, m.z_mm),
                                              (self.last.x_mm, self.last.y_mm, self.last.z_mm))
@@ -267,6 +277,7 @@ class Cycle:
         if check_force:
             self.res.peak_force_n = max(self.res.peak_force_n, fmag)
         self._record(t, m, raw, force)
+        self.recorder.cycle(t, m, self.cmd, raw_read, filt_read, bias, self.phase.value)
         if check_force:
             self.force_limit.check(fmag, self.phase.value)
         if not fresh:

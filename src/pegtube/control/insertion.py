@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 from pegtube.control.calibration import GravityModel
 from pegtube.control.config import InsertionConfig
 from pegtube.control.motions import Motions
 from pegtube.control.outcome import Abort, EpisodeResult, FaultKind
 from pegtube.control.phase import PHASE_IDS, Phase
+from pegtube.control.record import NO_RECORDER, Recorder
 from pegtube.control.robot import Robot
 from pegtube.control.strategies import DepthStrategy, SearchStrategy
 from pegtube.control.warmup import Prepared, prepare, prepare_process
@@ -58,6 +59,7 @@ class InsertionController:
         config: the procedure and its limits (validated on construction).
         log: called with every log line (e.g. ``print``); lines are also kept in the result.
         strategy: the search strategy (default: the paper's depth method with ``config.method``).
+        recorder: what every cycle and event is told to (an episode log, :class:`pegtube.logs.EpisodeLog`).
 
     Raises:
         PegtubeError: on a peg that does not fit the tube, a robot with a bad period, or speeds
@@ -65,9 +67,11 @@ class InsertionController:
     """
 
     def __init__(self, robot: Robot, peg: Peg, tube: Tube, config: InsertionConfig | None = None,
-                 log: Callable[[str], None] | None = None, strategy: SearchStrategy | None = None) -> None:
+                 log: Callable[[str], None] | None = None, strategy: SearchStrategy | None = None,
+                 recorder: Recorder | None = None) -> None:
         self.cfg = config or InsertionConfig()
         self.motion = Motions(robot, peg, tube, self.cfg, log)
+        self.motion.cycle.recorder = recorder or NO_RECORDER
         self.robot, self.peg, self.tube = robot, peg, tube
         self.strategy: SearchStrategy = strategy or DepthStrategy(
             self.cfg.method, self.cfg.use_offset, fit_tube_tilt=self.cfg.align_to_tube)
@@ -179,11 +183,16 @@ class InsertionController:
             return res
         res.extra["strategy"] = self.strategy.name
         res.extra["start_time_s"] = c.t_start_s  # the robot's clock when the episode began
+        c.recorder.note("episode", c.t_start_s, {
+            "event": "start", "strategy": self.strategy.name, "tilt_deg": self.cfg.tilt_deg,
+            "peg": asdict(self.peg), "tube": asdict(self.tube)})
         try:
             res.outcome = body(m)
             res.success = True
         except Abort as exc:
             res.outcome, res.fault = str(exc), exc.kind.value
+            c.recorder.note("safety", c.robot_time(), {"fault": exc.kind.value, "message": str(exc),
+                                                       "phase": c.phase.value})
             m.log(f"abort ({exc.kind.value}): {exc}")
             c.stop()
             if exc.retract:
@@ -193,6 +202,8 @@ class InsertionController:
             what = "sensor fault" if kind is FaultKind.SENSOR else "robot error"
             res.outcome = f"{what} in phase {c.phase.value}: {type(exc).__name__}: {exc}"
             res.fault = kind.value
+            c.recorder.note("safety", c.robot_time(), {"fault": kind.value, "message": res.outcome,
+                                                       "phase": c.phase.value})
             m.log(f"abort ({kind.value}): {exc}")
             c.stop()
             if getattr(exc, "retract", True):
@@ -202,6 +213,8 @@ class InsertionController:
             c.stop()
             t = c.robot_time() - c.t_start_s
             res.robot_time_s = t if math.isfinite(t) else 0.0  # this episode's duration
+            c.recorder.note("episode", c.robot_time(), {"event": "end", "success": res.success,
+                                                        "outcome": res.outcome, "fault": res.fault})
         return res
 
     # --- the sequence ---------------------------------------------------------------------------

@@ -26,6 +26,7 @@ action server's single-threaded executor stays free for cancels while it runs.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -33,6 +34,7 @@ import threading
 import time
 import tomllib
 from dataclasses import asdict, fields
+from pathlib import Path
 from typing import Any
 
 from pegtube.config_schema import flatten, to_mapping, unflatten
@@ -112,8 +114,10 @@ class InsertActionNode:
         for f in fields(SafetyConfig):
             self.node.declare_parameter(f"safety.{f.name}", getattr(SafetyConfig(), f.name))
         self.node.declare_parameter("action_name", action_name)
+        # every goal's episode logged in MCAP here ('' none); the node's, never a goal's to set
+        self.node.declare_parameter("log_dir", "")
         self._declared = [*ROBOT_PARAMETERS, *(f"safety.{f.name}" for f in fields(SafetyConfig)),
-                          "action_name"]
+                          "action_name", "log_dir"]
         self._busy = threading.Lock()
         self._server = ActionServer(
             self.node,
@@ -200,7 +204,7 @@ class InsertActionNode:
 
         prepare(cell.peg, cell.tube, cell.insertion)  # before the link connects
         state = {"cancel_raised": False, "next_feedback": 0.0}
-        with open_robot(cell) as robot:
+        with self._episode_log(cell.peg.radius_mm, cell.robot.base_frame) as log, open_robot(cell) as robot:
             ctrl = InsertionController(
                 robot,
                 cell.peg,
@@ -208,6 +212,7 @@ class InsertActionNode:
                 cell.insertion,
                 log=lambda msg: self.node.get_logger().info(msg),
                 strategy=cell.make_strategy(),
+                recorder=log,
             )
 
             def on_cycle() -> None:
@@ -231,6 +236,35 @@ class InsertActionNode:
         if state["cancel_raised"]:
             res.outcome = f"cancelled by the action client ({res.outcome})"
         return res, bool(state["cancel_raised"])
+
+    def log_dir(self) -> Path | None:
+        """The ``log_dir`` parameter, checked (None: no logs).
+
+        Raises:
+            PegtubeError: a folder that does not exist, or no MCAP libraries.
+        """
+        value = str(self.node.get_parameter("log_dir").value)
+        if not value:
+            return None
+        from pegtube.logs import logging_available
+
+        d = Path(value)
+        if not d.is_dir():
+            raise PegtubeError(f"parameters: log_dir={value!r} is not a folder")
+        if not logging_available():
+            raise PegtubeError("parameters: log_dir needs the MCAP libraries: pip install 'pegtube[logs]'")
+        return d
+
+    def _episode_log(self, peg_radius_mm: float, base_frame: str) -> Any:
+        """The goal's episode log (opened before the link connects), or none."""
+        d = self.log_dir()
+        if d is None:
+            return contextlib.nullcontext(None)
+        from pegtube.logs import EpisodeLog
+
+        path = d / f"goal_{time.strftime('%Y%m%d_%H%M%S')}_{time.monotonic_ns() % 1_000_000:06d}.mcap"
+        self.node.get_logger().info(f"logging the episode to {path}")
+        return EpisodeLog(path, peg_radius_mm, lossless=False, base_frame=base_frame)
 
     # --- running ---------------------------------------------------------------------------------
     def spin(self, max_seconds: float | None = None) -> None:
@@ -258,6 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         node.robot_config()  # bad parameters: one line now, not at the first goal
         node.safety_config()
+        node.log_dir()
         print(
             f"pegtube action server: {node.node.get_fully_qualified_name()} offers "
             f"{node.node.get_parameter('action_name').value}",

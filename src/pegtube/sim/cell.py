@@ -163,6 +163,8 @@ class SimCell:
         self._tube_shifted = False
         self.tube_shift_skipped = False  # the tube-moved fault found the peg in the bore
         self.peak_true_force_n = 0.0
+        #: the largest true force of the last control period [N]
+        self.cycle_true_force_n = 0.0
         self.unstable = False
         self.data.time = 0.0
         self._t = 0.0
@@ -298,8 +300,8 @@ class SimCell:
         block = np.concatenate([np.einsum("nij,nj->ni", R, sens[:, :3]),
                                 np.einsum("nij,nj->ni", R, sens[:, 3:])], axis=1)
         # the true force on the tool at the sensor's mount, every physics step (1 kHz)
-        self.peak_true_force_n = max(self.peak_true_force_n,
-                                     float(np.max(np.linalg.norm((self._weight - block)[:, :3], axis=1))))
+        self.cycle_true_force_n = float(np.max(np.linalg.norm((self._weight - block)[:, :3], axis=1)))
+        self.peak_true_force_n = max(self.peak_true_force_n, self.cycle_true_force_n)
         # the DAQ samples every physics step (1 kHz): noise, resolution, real-time low-pass;
         # the controller reads the latest raw and filtered samples once per period (83.33 Hz)
         raw = self._tare - block  # the environment's force on the tool (and the weight, untared)

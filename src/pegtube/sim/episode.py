@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from pegtube.control import EpisodeResult, InsertionConfig, InsertionController, SearchStrategy, Status
+from pegtube.control.record import Recorder
 from pegtube.errors import PegtubeError
 from pegtube.geometry import Peg, Tube, hole_direction_deg
 from pegtube.sim.cell import CellConfig, SimCell
@@ -23,7 +24,8 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
                 insertion: InsertionConfig | None = None, video: str | Path | None = None,
                 log: Callable[[str], None] | None = None,
                 progress: Callable[[float], None] | None = None,
-                strategy: SearchStrategy | None = None, touch_off: bool = False) -> EpisodeResult:
+                strategy: SearchStrategy | None = None, touch_off: bool = False,
+                recorder: Recorder | None = None) -> EpisodeResult:
     """Simulate one search-and-insert episode with the peg starting above ``offset_mm``.
 
     Args:
@@ -39,6 +41,8 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         progress: receives the robot time [s] every simulated second.
         strategy: the search strategy (default: the depth method with ``insertion.method``).
         touch_off: let the controller find the surface by touch-off instead of telling it.
+        recorder: what every cycle and event is told to (an episode log,
+            :class:`pegtube.logs.EpisodeLog`); it is given the true contact force too.
 
     Returns:
         The controller's result, checked against the simulation's truth: ``success`` only if the
@@ -63,7 +67,9 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     robot: Any = FaultyRobot(sim, cell.faults, seed) if cell.faults.wraps_robot else sim
     if video is not None or progress is not None:
         robot = _Observed(robot, sim, video, progress)
-    ctrl = InsertionController(robot, peg, tube, ins, log=log, strategy=strategy)
+    if recorder is not None:
+        recorder.simulated(lambda: sim.cycle_true_force_n)
+    ctrl = InsertionController(robot, peg, tube, ins, log=log, strategy=strategy, recorder=recorder)
     if isinstance(robot, _Observed):
         robot.status = ctrl.status
     res = ctrl.run()
@@ -95,6 +101,11 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         "reported_success": reported, "truly_inserted": bool(inserted),
         "false_success": reported and not inserted,
     })
+    if recorder is not None:  # the simulator's truth, for the log's reader
+        recorder.note("episode", math.nan, {
+            "event": "truth", "true_offset_mm": res.true_offset_mm,
+            "true_hole_direction_deg": res.true_hole_direction_deg, "truly_inserted": bool(inserted),
+            "peak_true_force_n": sim.peak_true_force_n})
     if sim.tube_shift_skipped:
         res.extra["fault_skipped"] = "tube-shift: the peg was already in the bore"
         res.outcome += " [fault not applied: the peg was in the bore when the tube was to move]"

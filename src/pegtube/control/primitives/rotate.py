@@ -79,6 +79,7 @@ def rotate_record(m: Episode, stop: ArcStop | None = None) -> Motion[dict[str, l
         sag = fz / cfg.tool_stiffness_n_per_mm if cfg.tool_stiffness_n_per_mm else 0.0
         prof["alpha_deg"].append(r.pose.azimuth_deg)
         prof["depth_mm"].append(r.pose.z_mm - surf + sag)
+        c.recorder.profile(r.time_s, r.pose.azimuth_deg, prof["depth_mm"][-1])
         prof["fz_raw_n"].append(float(r.raw[2]))
         prof["fz_filtered_n"].append(fz)
         prof["time_s"].append(r.time_s)

@@ -63,6 +63,11 @@ def accept_estimate(m: Motions, est: HoleEstimate) -> None:
     if est and est.offset_sigma_mm is not None and math.isfinite(est.offset_sigma_mm):
         res.estimate["profile_sigma_mm"] = est.offset_sigma_mm
         res.estimate["offset_sigma_mm"] = math.hypot(est.offset_sigma_mm, m.cfg.robot_position_sigma_mm)
+    p = m.commanded
+    note = dict(res.estimate)
+    if est.offset_mm is not None:  # the offset is the peg's from the hole
+        note["hole_xy_mm"] = [p.x_mm - est.offset_mm[0], p.y_mm - est.offset_mm[1]]
+    m.cycle.recorder.note("estimate", m.cycle.robot_time(), note)
     if not est:
         raise Abort(f"hole not found: {est.reason}", FaultKind.NOT_FOUND)
     res.hole_direction_deg = est.hole_direction_deg
