@@ -400,3 +400,29 @@ def test_the_foxglove_layout_names_only_channels_and_fields_the_log_has(logged):
         for f in filter(None, fields.split(".")):
             value = getattr(value, f)
         assert fields == "" or fields.endswith(".") or isinstance(value, float), path
+
+
+def test_an_abort_logs_the_check_that_fired_and_the_retract(tmp_path):
+    """A NaN reading (at 4 s): /pegtube/safety names the fault; the retract's cycles have a
+    pose and a set-point (they read no wrench) and follow the last traced cycle."""
+    pytest.importorskip("mujoco")
+    from pegtube.sim import CellConfig, fault_class
+    from pegtube.sim.episode import run_episode
+
+    path = tmp_path / "fault.mcap"
+    with EpisodeLog(path, PAPER_PEG.radius_mm) as log:
+        res = run_episode(PAPER_PEG, PAPER_TUBE, PAPER_OFFSET_MM, tilt_deg=PAPER_TILT_DEG, seed=2,
+                          cell=CellConfig(faults=fault_class("ft-nan-mid-rotation")), recorder=log)
+    assert not res.success and res.fault == "sensor-fault"
+    msgs, _ = read(path)
+    (_, fired), = msgs["/pegtube/safety"]
+    note = json.loads(fired.data)
+    assert note["fault"] == "sensor-fault" and note["message"] == res.outcome
+    assert note["phase"] == [p.name for p in res.phases if p.name != "retract"][-1]
+    n = len(res.trace["time_s"])
+    assert len(msgs["/pegtube/wrench"]) == n
+    retract = msgs["/pegtube/tcp_pose"][n:]
+    assert len(retract) > 10  # backed away, cycle by cycle
+    assert min(t for t, _ in retract) > res.trace["time_s"][-1]
+    z = [m.pose.position.z for _, m in retract]
+    assert z[-1] > z[0] + 1e-3  # up, away from the part
