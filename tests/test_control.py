@@ -151,6 +151,7 @@ def test_hole_not_found_within_the_radius_searches_again_then_gives_up():
     robot = FakeRobot(PEG, TUBE, FIG5, plugged=True)
     _, res = run(robot, InsertionConfig(rotation_time_s=2.0, max_searches=2, surface_z_mm=0.0))
     assert not res.success and res.outcome == "hole not found after 2 searches"
+    assert res.searches == 2  # what the outcome says (the third touch-down searched nothing)
     assert res.fault == FaultKind.NOT_FOUND
     assert sum("searching again" in line for line in res.log) == 2
     assert [p.name for p in res.phases].count("rotate") == 2

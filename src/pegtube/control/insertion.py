@@ -238,10 +238,10 @@ class InsertionController:
                 if tilt > 0:
                     m.straighten(force_control=False)
                 break
-            res.searches += 1
             allowed = self.strategy.max_searches(cfg)
-            if res.searches > allowed:
+            if res.searches >= allowed:  # touched down again after the last search allowed
                 raise Abort(f"hole not found after {allowed} searches", FaultKind.NOT_FOUND)
+            res.searches += 1
             m.settle(cfg.settle_time_s)
             if self.strategy.find_hole(m):
                 break

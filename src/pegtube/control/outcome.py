@@ -65,7 +65,9 @@ class EpisodeResult:
     ``success`` is True only when the controller holds evidence of the insertion (``evidence``,
     a :class:`~pegtube.control.state.Evidence`: the surface contact where the geometry allows it,
     the depth below the measured surface, and the two opposite walls of the hole at the expected
-    span). Otherwise ``fault`` says why.
+    span). Otherwise ``fault`` says why. ``searches`` counts the searches run (each a touch-down on
+    the part and what the strategy did from there); a touch-down after the last one allowed ends
+    the episode ("hole not found after N searches") and is not one.
 
     ``profile`` holds the rotation's samples: ``alpha_deg``, ``depth_mm`` (cap-centre height above
     the tube top, as the robot measured it), ``fz_raw_n``, ``fz_filtered_n``, ``time_s``.
