@@ -67,6 +67,11 @@ class CampaignSpec:
         force_noise_n: F/T noise, 1 sigma (range allowed; the paper's +-0.15 N is 0.05).
         repeatability_mm: robot repeatability (range allowed; the paper's 0.1).
         friction: peg-tube friction coefficient.
+        grasp_tilt_deg, grasp_offset_mm: a crooked grasp, unknown to the controller: each trial's
+            peg axis is tilted from the tool axis by an angle drawn uniformly up to
+            ``grasp_tilt_deg`` toward a random azimuth, and its bottom-cap centre is off the tool
+            point by a distance drawn uniformly up to ``grasp_offset_mm`` in a random direction
+            (:class:`pegtube.sim.Grasp`); 0: a perfect grasp.
         method: localization method of the depth strategy.
         max_search_time_s: a search budget per episode (robot time before the insertion;
             ``InsertionConfig.max_search_time_s``), :data:`DEFAULT_SEARCH_BUDGET_S` by default; 0:
@@ -104,6 +109,8 @@ class CampaignSpec:
     force_noise_n: float | tuple[float, float] = (0.05, 0.05)
     repeatability_mm: float | tuple[float, float] = (0.1, 0.1)
     friction: float = 0.3
+    grasp_tilt_deg: float = 0.0
+    grasp_offset_mm: float = 0.0
     method: str = "auto"
     prior_from_offsets: bool = False
     max_search_time_s: float = DEFAULT_SEARCH_BUDGET_S
@@ -160,6 +167,8 @@ class CampaignSpec:
                      hi_open=not self.plate)
         check_number("chamfer_angle_deg", self.chamfer_angle_deg, lo=0.0, lo_open=True, hi=45.0)
         check_number("friction", self.friction, lo=0.0, hi=2.0)
+        check_number("grasp_tilt_deg", self.grasp_tilt_deg, lo=0.0, hi=5.0)
+        check_number("grasp_offset_mm", self.grasp_offset_mm, lo=0.0, hi=2.0)
         check_number("max_search_time_s", self.max_search_time_s, lo=0.0, hi=3600.0)
         check_number("offset_sigma_mm", self.offset_sigma_mm, lo=0.0, hi=_MAX_START_MM / 5)
         check_bool("ideal", self.ideal)
@@ -282,6 +291,7 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
         if spec.offset_sigma_mm > 0:  # drawn last: every other draw of the trial stays the same
             ex, ey = (float(v) for v in rng.normal(0.0, spec.offset_sigma_mm, 2))
             d, ph = math.hypot(ex, ey), math.atan2(ey, ex)
+        grasp = _grasp(spec, i)
         for f in spec.faults:
             for s in spec.strategies:
                 outer = math.inf if spec.plate else r + c + spec.wall_mm
@@ -297,7 +307,22 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                     extra["search"] = dict(spec.search)
                 if s in spec.strategy_options:
                     extra["strategy_options"] = dict(spec.strategy_options[s])
+                if grasp:
+                    extra["grasp"] = dict(grasp)
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f, extra))
     return out
+
+
+def _grasp(spec: CampaignSpec, i: int) -> dict[str, Any]:
+    """Trial ``i``'s crooked grasp (``pegtube.sim.Grasp``'s fields), or {} for a perfect one; from
+    a stream of its own, so that every other draw of the trial is the one without it."""
+    if spec.grasp_tilt_deg == 0 and spec.grasp_offset_mm == 0:
+        return {}
+    rng = np.random.default_rng([spec.seed, i, 1])
+    tilt = float(rng.uniform(0.0, spec.grasp_tilt_deg))
+    azimuth = float(rng.uniform(0.0, 360.0))
+    d = float(rng.uniform(0.0, spec.grasp_offset_mm))
+    ph = float(rng.uniform(0.0, 2 * math.pi))
+    return {"tilt_deg": tilt, "tilt_azimuth_deg": azimuth, "offset_mm": [d * math.cos(ph), d * math.sin(ph)]}

@@ -50,12 +50,14 @@ def parts(t: TrialSpec) -> tuple[Peg, Tube]:
 def episode(t: TrialSpec, video: str | None = None, recorder: Any = None) -> Any:
     """Simulate the trial's episode (an :class:`~pegtube.control.EpisodeResult`), optionally filmed
     and logged (``recorder``: an :class:`~pegtube.logs.EpisodeLog`)."""
-    from pegtube.sim import CellConfig, Imperfections, fault_class
+    from pegtube.sim import CellConfig, Grasp, Imperfections, fault_class
     from pegtube.sim.episode import run_episode
 
+    g = t.extra.get("grasp", {})
+    grasp = Grasp(**{**g, "offset_mm": tuple(g["offset_mm"])}) if g else Grasp()
     cell = CellConfig(friction=t.friction, imperfections=replace(
         Imperfections(), force_noise_n=t.force_noise_n, repeatability_mm=t.repeatability_mm),
-        faults=fault_class(t.fault))
+        faults=fault_class(t.fault), grasp=grasp)
     if t.ideal:
         cell = cell.ideal()
     peg, tube = parts(t)

@@ -52,6 +52,12 @@ def register(sub: Any) -> None:
     cp.add_argument("--offset-sigma", type=finite, metavar="MM",
                     help="Gaussian start errors instead: 1 sigma per axis [mm] (default: off)")
     cp.add_argument("--friction", type=finite, help="peg-tube friction coefficient (default 0.3)")
+    cp.add_argument("--grasp-tilt", type=finite, metavar="DEG",
+                    help="a crooked grasp: each trial's peg tilted from the tool axis by up to this, "
+                         "any azimuth, unknown to the controller (default 0)")
+    cp.add_argument("--grasp-offset", type=finite, metavar="MM",
+                    help="a crooked grasp: each trial's peg off the tool point by up to this, any "
+                         "direction, unknown to the controller (default 0)")
     cp.add_argument("--force-noise", type=finite, nargs="+", metavar="N",
                     help="F/T noise, 1 sigma [N]: value or LOW HIGH (default 0.05)")
     cp.add_argument("--repeatability", type=finite, nargs="+", metavar="MM",
@@ -109,7 +115,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             "peg_radius_mm": args.peg_radius, "clearance_mm": args.clearance, "wall_mm": args.wall,
             "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "offset_sigma_mm": args.offset_sigma,
             "chamfer_mm": args.chamfer, "chamfer_angle_deg": args.chamfer_angle,
-            "friction": args.friction,
+            "friction": args.friction, "grasp_tilt_deg": args.grasp_tilt,
+            "grasp_offset_mm": args.grasp_offset,
             "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability,
             "max_search_time_s": args.max_search_time}
     base.update({k: v for k, v in over.items() if v is not None})

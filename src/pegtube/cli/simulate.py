@@ -34,6 +34,12 @@ def register(sub: Any) -> None:
                     help="switch off noise, filter, quantisation, repeatability, compliance, tube tilt and "
                          "flatness (friction stays)")
     sp.add_argument("--friction", type=finite, default=0.3, help="peg-tube friction coefficient, >= 0")
+    sp.add_argument("--grasp-tilt", type=finite, nargs=2, metavar=("DEG", "AZ"),
+                    help="the peg held crooked: tilted from the tool axis by DEG toward azimuth AZ of "
+                         "the tool frame, unknown to the controller")
+    sp.add_argument("--grasp-offset", type=finite, nargs=2, metavar=("X", "Y"),
+                    help="the peg held off the tool point by (X, Y) mm in the tool frame, unknown to "
+                         "the controller")
     sp.add_argument("--fault", default="none", metavar="CLASS",
                     help="inject a fault class (see pegtube.sim.FAULT_CLASSES and docs/safety.md)")
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
@@ -90,10 +96,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     save = output_path(args.save, (".json",), "--save")
     insertion = procedure_settings(args.settings, args.preset)
     require_mujoco()
-    from pegtube.sim import CellConfig, fault_class
+    from pegtube.sim import CellConfig, Grasp, fault_class
     from pegtube.sim.episode import run_episode
 
-    cell = CellConfig(friction=args.friction, faults=fault_class(args.fault))
+    tilt, az = args.grasp_tilt or (0.0, 0.0)
+    grasp = Grasp(tilt, az, tuple(args.grasp_offset or (0.0, 0.0)))
+    cell = CellConfig(friction=args.friction, faults=fault_class(args.fault), grasp=grasp)
     if args.ideal:
         cell = cell.ideal()
     progress = progress_printer("simulating")

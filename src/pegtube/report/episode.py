@@ -15,6 +15,9 @@ def episode_summary(res: Any) -> str:
         err = res.extra.get("start_error_mm") if res.extra else None
         why = ("the commanded offset" if err == 0.0 else "the commanded offset plus the robot's hidden "
                "positioning error" + (f" of {err:.3f} mm" if err is not None else ""))
+        grasp = res.extra.get("grasp_offset_mm") if res.extra else None
+        if grasp:
+            why += f" and the grasp's offset ({grasp[0]:.3f}, {grasp[1]:.3f}) mm"
         lines.append(f"hole direction     {res.hole_direction_deg:7.2f} deg estimated"
                      + (f", {true:7.2f} deg true (where the peg really started: {why})"
                         if true is not None else ""))

@@ -10,13 +10,14 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from pegtube.sim.cell import CONTROL_PERIOD_S, CellConfig, Imperfections, SimCell, SimulationError
+    from pegtube.sim.cell import CONTROL_PERIOD_S, CellConfig, Grasp, Imperfections, SimCell, SimulationError
     from pegtube.sim.episode import Paced, run_episode
     from pegtube.sim.faults import FAULT_CLASSES, Faults, FaultyRobot, fault_class
     from pegtube.sim.scene import SceneConfig, build_mjcf
 
 _WHERE = {
-    "CONTROL_PERIOD_S": "cell", "CellConfig": "cell", "Imperfections": "cell", "SimCell": "cell",
+    "CONTROL_PERIOD_S": "cell", "CellConfig": "cell", "Grasp": "cell", "Imperfections": "cell",
+    "SimCell": "cell",
     "SimulationError": "cell", "run_episode": "episode", "Paced": "episode", "FAULT_CLASSES": "faults",
     "Faults": "faults",
     "FaultyRobot": "faults", "fault_class": "faults", "SceneConfig": "scene", "build_mjcf": "scene",
@@ -28,6 +29,7 @@ __all__ = [
     "CellConfig",
     "Faults",
     "FaultyRobot",
+    "Grasp",
     "Imperfections",
     "Paced",
     "SceneConfig",

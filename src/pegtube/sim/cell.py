@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pegtube.control.robot import RobotError, ToolPose, Wrench
-from pegtube.errors import PegtubeError
+from pegtube.errors import PegtubeError, check_number
 from pegtube.filters import butter_lowpass_sos, sosfilt_block
 from pegtube.geometry import Peg, Tube
 from pegtube.sim.faults import Faults
@@ -72,6 +72,31 @@ class Imperfections:
 
 
 @dataclass(frozen=True)
+class Grasp:
+    """How the gripper holds the peg, relative to the nominal tool point; the controller assumes
+    the peg axis is the tool axis and its bottom-cap centre the tool point (a perfect grasp).
+
+    Attributes:
+        tilt_deg: the peg axis's tilt from the tool axis [deg], 0-10.
+        tilt_azimuth_deg: the direction of that tilt in the tool frame [deg].
+        offset_mm: the bottom-cap centre's offset from the tool point, (x, y) in the tool frame [mm],
+            at most 2 mm.
+    """
+
+    tilt_deg: float = 0.0
+    tilt_azimuth_deg: float = 0.0
+    offset_mm: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        check_number("grasp tilt_deg", self.tilt_deg, lo=0.0, hi=10.0)
+        check_number("grasp tilt_azimuth_deg", self.tilt_azimuth_deg)
+        if len(self.offset_mm) != 2:
+            raise PegtubeError(f"grasp offset_mm={self.offset_mm!r}: allowed (x, y) in mm")
+        for v in self.offset_mm:
+            check_number("grasp offset_mm", v, lo=-2.0, hi=2.0)
+
+
+@dataclass(frozen=True)
 class CellConfig:
     """Everything that defines a simulated cell apart from the parts and the start pose."""
 
@@ -82,6 +107,7 @@ class CellConfig:
     servo_kp_n_per_mm: float = 200.0
     rolling: bool = True  # wrist counter-spins so the peg rolls on the edge (False: it scrubs)
     faults: Faults = field(default_factory=Faults)
+    grasp: Grasp = field(default_factory=Grasp)  # how the peg is held (the controller assumes perfectly)
 
     def ideal(self) -> CellConfig:
         """The same cell with every imperfection off (friction kept)."""
@@ -124,7 +150,10 @@ class SimCell:
                             compliance_n_per_mm=imp.compliance_n_per_mm,
                             reflected_mass_kg=cfg.reflected_mass_kg,
                             servo_kp_n_per_mm=cfg.servo_kp_n_per_mm,
-                            tube_present=not cfg.faults.tube_absent)
+                            tube_present=not cfg.faults.tube_absent,
+                            grasp_tilt_deg=cfg.grasp.tilt_deg,
+                            grasp_tilt_azimuth_deg=cfg.grasp.tilt_azimuth_deg,
+                            grasp_offset_mm=cfg.grasp.offset_mm)
         warm_up()  # the first cycle must not load a kernel: a peer playing a controller keeps time
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(peg, tube, scene))
         self.data = mujoco.MjData(self.model)
@@ -133,7 +162,7 @@ class SimCell:
                       for j in ("x", "y", "z", "azimuth", "tilt", "spin")}
         self._site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "ft")
         self._peg_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "peg")
-        self._gripper = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gripper")
+        self._cap = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "cap")  # the peg's true cap centre
         fadr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
         tadr = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
         self._fadr, self._tadr = fadr, tadr
@@ -186,7 +215,7 @@ class SimCell:
     # --- truth, for evaluation only (the controller never calls these) -----------------------
     def true_tcp_mm(self) -> np.ndarray:
         """Actual position of the peg's bottom-cap centre in the world [mm]."""
-        g = self.data.xpos[self._gripper]
+        g = self.data.site_xpos[self._cap]
         return np.array([mm_from_m(v) for v in g])
 
     @property
@@ -206,7 +235,7 @@ class SimCell:
         """
         R = np.empty(9)
         mujoco.mju_quat2Mat(R, self.data.mocap_quat[0])
-        rel = self.data.xpos[self._gripper] - self.data.mocap_pos[0]
+        rel = self.data.site_xpos[self._cap] - self.data.mocap_pos[0]
         return np.array([mm_from_m(float(v)) for v in R.reshape(3, 3).T @ rel])
 
     def sensor_block(self) -> tuple[int, np.ndarray]:

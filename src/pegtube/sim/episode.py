@@ -83,7 +83,12 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     true = sim.true_tcp_mm()
     in_tube = sim.tcp_in_tube_mm()  # the truth relative to the tube itself (tilted or moved)
     # truth at the start: the realised start position (commanded offset + hidden error)
-    real = np.array(start[:2]) + sim.start_error_mm[:2]  # where the peg really started
+    # where the peg really started: the commanded start, the robot's hidden error, the grasp's offset
+    # (the start pose is vertical: the tool frame's x, y are the base's)
+    real = np.array(start[:2]) + sim.start_error_mm[:2]
+    if any(cell.grasp.offset_mm):
+        real = real + np.array(cell.grasp.offset_mm)
+        res.extra["grasp_offset_mm"] = list(cell.grasp.offset_mm)
     res.true_offset_mm = [float(real[0]), float(real[1])]
     res.true_hole_direction_deg = float(hole_direction_deg(real)) if np.hypot(*real) > 1e-9 else None
     radial = float(math.hypot(in_tube[0], in_tube[1]))

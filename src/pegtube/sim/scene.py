@@ -52,6 +52,11 @@ class SceneConfig:
         reflected_mass_kg: armature on the slides (reflected arm mass).
         servo_kp_n_per_mm: position servo stiffness of the slides.
         tube_present: False leaves the tube out (a fault case: nothing to find).
+        grasp_tilt_deg, grasp_tilt_azimuth_deg: the held peg's axis tilted from the tool axis by
+            this much, toward this azimuth of the tool frame (a crooked grasp; the pivot is the
+            peg's bottom-cap centre).
+        grasp_offset_mm: the peg's bottom-cap centre this far from the nominal tool point, (x, y)
+            in the tool frame.
     """
 
     segments: int = 128
@@ -65,6 +70,23 @@ class SceneConfig:
     reflected_mass_kg: float = 1.0
     servo_kp_n_per_mm: float = 200.0
     tube_present: bool = True
+    grasp_tilt_deg: float = 0.0
+    grasp_tilt_azimuth_deg: float = 0.0
+    grasp_offset_mm: tuple[float, float] = (0.0, 0.0)
+
+
+def _peg_placement(c: SceneConfig, length_m: float) -> tuple[str, str]:
+    """The peg geom's ``pos`` and ``axisangle`` attributes in the gripper frame, and the site of
+    its true bottom-cap centre: a crooked grasp moves and turns the peg about its cap."""
+    ox, oy = (m_from_mm(v) for v in c.grasp_offset_mm)
+    t, a = math.radians(c.grasp_tilt_deg), math.radians(c.grasp_tilt_azimuth_deg)
+    # the axis leans toward the azimuth: a turn by t about the horizontal axis Rz(a) e_y
+    centre = (ox + math.sin(t) * math.cos(a) * length_m / 2, oy + math.sin(t) * math.sin(a) * length_m / 2,
+              math.cos(t) * length_m / 2)
+    turn = f' axisangle="{-math.sin(a):.12f} {math.cos(a):.12f} 0 {t:.12f}"' if t else ""
+    pos = " ".join(f"{v:.12g}" if (ox, oy, t) != (0, 0, 0) else f"{v:g}" for v in centre)
+    cap = f'<site name="cap" pos="{ox:.12g} {oy:.12g} 0"/>'
+    return f'pos="{pos}"{turn}', cap
 
 
 _OPTION = """
@@ -141,6 +163,7 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
             f'<joint name="comp_y" type="slide" axis="0 1 0" stiffness="{k_lat}" damping="{0.2 * math.sqrt(k_lat * 0.2):.4f}"/>'
         )
     friction = max(c.friction, 0.0)
+    placement, cap_site = _peg_placement(c, length)
     return f"""<mujoco model="pegtube_cell">
   <compiler angle="radian" autolimits="true"/>
   {_OPTION}
@@ -182,7 +205,8 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
                   <site name="ft" pos="0 0 {length}"/>
                   {compliance}
                   <inertial pos="0 0 {length / 2}" mass="0.2" diaginertia="1e-4 1e-4 1e-5"/>
-                  <geom name="peg" type="cylinder" size="{r} {length / 2}" pos="0 0 {length / 2}"
+                  {cap_site}
+                  <geom name="peg" type="cylinder" size="{r} {length / 2}" {placement}
                         friction="{friction} 0 0" rgba="0.85 0.55 0.2 1" mass="0.13"/>
                 </body>
               </body>

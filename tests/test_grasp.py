@@ -1,0 +1,90 @@
+"""A peg held crooked: tilted from the tool axis and off the tool point, unknown to the controller.
+
+The cell places the peg geom by the grasp (checked against MuJoCo's own frames, not the code that
+built them), the truth follows the real peg, a campaign's grasps come from a stream of their own,
+and a crooked peg on the paper's tube still inserts with proof.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pegtube.campaign import CampaignSpec, make_trials
+from pegtube.demo import PAPER_OFFSET_MM, PAPER_PEG, PAPER_TILT_DEG, PAPER_TUBE
+from pegtube.errors import PegtubeError
+
+mujoco = pytest.importorskip("mujoco")
+
+from pegtube.control import ToolPose  # noqa: E402
+from pegtube.sim import CellConfig, Grasp, SimCell, run_episode  # noqa: E402
+
+
+def _frames(cell: SimCell) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(tool point, tool axis, peg axis, peg bottom-cap centre) in the world, from MuJoCo [mm]."""
+    d, m = cell.data, cell.model
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "gripper")
+    geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "peg")
+    tool_axis = d.xmat[body].reshape(3, 3)[:, 2]
+    peg_axis = d.geom_xmat[geom].reshape(3, 3)[:, 2]
+    half = m.geom_size[geom][1]
+    cap = d.geom_xpos[geom] - half * peg_axis
+    return d.xpos[body] * 1e3, tool_axis, peg_axis, cap * 1e3
+
+
+@pytest.mark.parametrize("tool_tilt, tool_azimuth", [(0.0, 0.0), (7.5, 30.0), (7.5, 250.0)])
+def test_the_held_peg_is_turned_and_moved_by_the_grasp_in_the_tool_frame(tool_tilt, tool_azimuth):
+    grasp = Grasp(1.5, 60.0, (0.4, -0.3))
+    cell = SimCell(PAPER_PEG, PAPER_TUBE, (2.0, 1.0, 5.0), CellConfig(grasp=grasp).ideal())
+    for _ in range(150):  # let the servo reach a tilted pose
+        cell.command(ToolPose(2.0, 1.0, 5.0, tool_tilt, tool_azimuth))
+        cell.cycle()
+    tool, tool_axis, peg_axis, cap = _frames(cell)
+    angle = math.degrees(math.acos(np.clip(tool_axis @ peg_axis, -1, 1)))
+    assert angle == pytest.approx(1.5, abs=1e-9)
+    R = cell.data.xmat[mujoco.mj_name2id(cell.model, mujoco.mjtObj.mjOBJ_BODY, "gripper")].reshape(3, 3)
+    # the tilt's direction, in the tool frame: toward azimuth 60 deg
+    lean = R.T @ peg_axis
+    assert math.degrees(math.atan2(lean[1], lean[0])) == pytest.approx(60.0, abs=1e-6)
+    np.testing.assert_allclose(R.T @ (cap - tool), [0.4, -0.3, 0.0], atol=1e-9)
+    np.testing.assert_allclose(cell.true_tcp_mm(), cap, atol=1e-9)  # the truth is the real peg
+
+
+def test_a_perfect_grasp_builds_the_cell_it_always_built():
+    from pegtube.sim.scene import SceneConfig, build_mjcf
+
+    xml = build_mjcf(PAPER_PEG, PAPER_TUBE, SceneConfig())
+    assert 'pos="0 0 0.03"' in xml and "axisangle=\"-" not in xml.split('name="peg"')[1][:200]
+
+
+def test_bad_grasps_are_one_line_errors():
+    for kw, needle in [({"tilt_deg": 12.0}, "tilt_deg=12.0"), ({"offset_mm": (3.0, 0.0)}, "offset_mm"),
+                       ({"offset_mm": (0.1,)}, "allowed (x, y)")]:
+        with pytest.raises(PegtubeError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+            Grasp(**kw)
+    with pytest.raises(PegtubeError, match="grasp_tilt_deg"):
+        CampaignSpec(grasp_tilt_deg=9.0)
+
+
+def test_a_campaigns_grasps_leave_every_other_draw_as_it_was():
+    plain = make_trials(CampaignSpec(trials=40, strategies=("depth",)))
+    crooked = make_trials(CampaignSpec(trials=40, strategies=("depth",), grasp_tilt_deg=1.0,
+                                       grasp_offset_mm=0.5))
+    for a, b in zip(plain, crooked, strict=True):
+        g = b.extra.pop("grasp")
+        assert a == b
+        assert 0 <= g["tilt_deg"] <= 1.0 and math.hypot(*g["offset_mm"]) <= 0.5
+    tilts = [t.extra["grasp"]["tilt_deg"] for t in make_trials(
+        CampaignSpec(trials=40, strategies=("depth",), grasp_tilt_deg=1.0))]
+    assert max(tilts) > 0.8 and min(tilts) < 0.2  # drawn over the range
+
+
+@pytest.mark.slow
+def test_a_crooked_peg_on_the_papers_tube_inserts_with_proof():
+    res = run_episode(PAPER_PEG, PAPER_TUBE, PAPER_OFFSET_MM, tilt_deg=PAPER_TILT_DEG, seed=4,
+                      cell=CellConfig(grasp=Grasp(1.0, 135.0, (0.35, 0.35))))
+    assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
+    # the truth is where the real peg started: the grasp's offset included
+    assert res.extra["grasp_offset_mm"] == [0.35, 0.35]
