@@ -88,3 +88,22 @@ def test_a_crooked_peg_on_the_papers_tube_inserts_with_proof():
     assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
     # the truth is where the real peg started: the grasp's offset included
     assert res.extra["grasp_offset_mm"] == [0.35, 0.35]
+
+
+@pytest.mark.slow
+def test_a_tube_tilt_a_grasp_offset_could_make_is_not_followed_when_the_cell_says_so():
+    """docs/campaigns/grasp_nist8*.csv, trial 39 (grasp offset 0.36 mm, tilt 0.05 deg): the offset's
+    first harmonic is fitted as a 0.75 deg tube tilt; followed, the NIST 8 mm peg jams 8.9 mm in;
+    with ``grasp_tolerance_mm = 0.5`` it stays vertical and inserts."""
+    from pathlib import Path
+
+    from pegtube.campaign.runner import replay_episode
+
+    docs = Path(__file__).resolve().parent.parent / "docs" / "campaigns"
+    told = replay_episode(docs / "grasp_nist8_tolerance.csv", 39, "depth")
+    assert told.episode.success and told.episode.extra["truly_inserted"], told.episode.outcome
+    assert any("within what a grasp offset of 0.5 mm makes" in line for line in told.episode.log)
+    assert told.row["outcome"] == told.stored["outcome"] == "inserted"
+    untold = replay_episode(docs / "grasp_nist8.csv", 39, "depth")
+    assert not untold.episode.success and untold.episode.fault == "jam"
+    assert any("tube axis tilted 0.75 deg" in line for line in untold.episode.log)

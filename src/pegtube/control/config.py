@@ -242,6 +242,10 @@ class InsertionConfig:
         use_offset: move straight to the fitted hole position when the method gives one.
         align_to_tube: straighten to the fitted axis of the tube (a tube not square to the
             robot, up to 3 deg) and insert along it; False keeps the peg vertical.
+        grasp_tolerance_mm: how far the gripper may hold the peg's cap centre off the tool point
+            [mm]. An offset o adds o sin(tilt) cos(turn) to the profile, which a fit takes for a
+            tube tilt; a fitted tube tilt that small an offset could make is not followed
+            (docs/design-notes.md#crooked-grasp). 0: the grasp is taken as perfect.
         admittance_damping_n_s_per_mm, admittance_integral_time_s: the force loop (see Admittance).
         tool_stiffness_n_per_mm: vertical stiffness between the encoders and the peg tip (arm,
             sensor, gripper), when calibrated. The recorded depth is then z + Fz / k, the height
@@ -291,6 +295,7 @@ class InsertionConfig:
     method: str = "auto"
     use_offset: bool = True
     align_to_tube: bool = True
+    grasp_tolerance_mm: float = 0.0
     admittance_damping_n_s_per_mm: float = 3.0
     admittance_integral_time_s: float | None = 0.1
     tool_stiffness_n_per_mm: float | None = None
@@ -327,6 +332,7 @@ class InsertionConfig:
         check_bool("fast_descent", self.fast_descent)
         check_bool("prove_while_inserting", self.prove_while_inserting)
         check_bool("align_to_tube", self.align_to_tube)
+        check_number("grasp_tolerance_mm", self.grasp_tolerance_mm, lo=0.0, hi=2.0)
         if self.touch_force_n >= self.contact_force_n:
             raise PegtubeError(f"touch_force_n={self.touch_force_n:g} must be smaller than "
                                f"contact_force_n={self.contact_force_n:g}")

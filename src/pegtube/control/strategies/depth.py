@@ -21,6 +21,8 @@ if TYPE_CHECKING:
 #: a fitted tube tilt is followed only if it moves the rim by this much [mm] (r sin(tilt)): below
 #: it the profile cannot tell it from the model's error (docs/design-notes.md#tube-tilt-signal)
 TILT_SIGNAL_MIN_MM = 0.05
+#: a fitted tube tilt within this many times what the grasp tolerance can make is not followed
+GRASP_MARGIN = 1.5
 
 
 @dataclass
@@ -56,6 +58,13 @@ class DepthStrategy(SearchStrategy):
         if not (m.cfg.align_to_tube and "tube_tilt_deg" in est.details):
             return
         lean = est.details["tube_tilt_deg"]
+        # a grasp offset o makes the profile's first harmonic o sin(tilt), as a tube tilt whose
+        # edge rises R1 sin(lean) does: within 1.5 times that, the tilt may be the grasp's
+        grasp = GRASP_MARGIN * m.cfg.grasp_tolerance_mm * math.sin(math.radians(m.cfg.tilt_deg))
+        if m.tube.inner_radius_mm * math.sin(math.radians(lean)) <= grasp:
+            m.log(f"fitted tube tilt {lean:.2f} deg is within what a grasp offset of "
+                  f"{m.cfg.grasp_tolerance_mm:g} mm makes of the profile: the peg stays vertical")
+            return
         if m.peg.radius_mm * math.sin(math.radians(lean)) >= TILT_SIGNAL_MIN_MM:
             m.set_tube_axis(lean, est.details["tube_tilt_azimuth_deg"])
             tilt, azimuth = m.state.tube_axis_deg
