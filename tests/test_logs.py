@@ -316,11 +316,21 @@ def test_report_draws_an_episode_from_its_log_as_from_the_result(logged, tmp_pat
     assert [(p.name, p.start_s) for p in back.phases] == [(p.name, p.start_s) for p in res.phases]
     assert (back.success, back.outcome, back.true_offset_mm) == (True, res.outcome, res.true_offset_mm)
     assert back.robot_time_s == pytest.approx(res.robot_time_s, abs=1e-9)
-    png = tmp_path / "episode.png"
-    p = subprocess.run([sys.executable, "-m", "pegtube.cli", "report", str(logged_path(logged)), "--plot",
-                        str(png)], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert png.stat().st_size > 20_000 and "inserted after" in p.stdout
+    import matplotlib.image
+
+    from pegtube.report.episode import plot_episode
+
+    plot_episode(res, PAPER_PEG, PAPER_TUBE, PAPER_TILT_DEG, str(tmp_path / "direct.png"))
+    res.save(tmp_path / "episode.json")
+    for source in (logged_path(logged), tmp_path / "episode.json"):  # the log, and the saved result
+        png = tmp_path / f"from_{source.suffix[1:]}.png"
+        p = subprocess.run([sys.executable, "-m", "pegtube.cli", "report", str(source), "--plot", str(png)],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        assert "inserted after" in p.stdout
+        # the same figure, pixel for pixel, as the one drawn from the episode itself
+        np.testing.assert_array_equal(matplotlib.image.imread(png),
+                                      matplotlib.image.imread(tmp_path / "direct.png"))
     p = subprocess.run([sys.executable, "-m", "pegtube.cli", "report", str(logged_path(logged))],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "give --plot" in p.stderr

@@ -93,10 +93,10 @@ def register(sub: Any) -> None:
     add_log_options(rp)
     rp.set_defaults(func=cmd_replay)
 
-    rep = sub.add_parser("report", help="tables and figures of a campaign, or the figure of an episode log")
-    rep.add_argument("results", metavar="RESULTS.csv|EPISODE.mcap",
-                     help="the campaign's results file, or an episode log (--log)")
-    rep.add_argument("--plot", metavar="FILE.png", help="an episode log's figure (profile, force, path)")
+    rep = sub.add_parser("report", help="tables and figures of a campaign, or the figure of one episode")
+    rep.add_argument("results", metavar="RESULTS.csv|EPISODE.mcap|EPISODE.json",
+                     help="the campaign's results file, an episode log (--log) or a saved result (--save)")
+    rep.add_argument("--plot", metavar="FILE.png", help="one episode's figure (profile, force, path)")
     rep.add_argument("--html", metavar="report.html", help="self-contained HTML report")
     rep.add_argument("--out", metavar="DIR", help="write the figures (PNG) and report.md here")
     rep.set_defaults(func=cmd_report)
@@ -141,24 +141,31 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report_log(args: argparse.Namespace) -> int:
-    """``report EPISODE.mcap --plot FILE.png``: the episode figure from its log."""
-    from pegtube.logs import logging_available
-
+def _report_episode(args: argparse.Namespace) -> int:
+    """``report EPISODE.mcap|EPISODE.json --plot FILE.png``: the episode figure from its log or its
+    saved result (``--save``)."""
     plot = output_path(args.plot, (".png", ".pdf", ".svg"), "--plot")
     if plot is None:
-        raise PegtubeError(f"{args.results}: an episode log's report is its figure: give --plot FILE.png")
+        raise PegtubeError(f"{args.results}: an episode's report is its figure: give --plot FILE.png")
     if not Path(args.results).is_file():
         raise PegtubeError(f"{args.results!r}: no such file")
-    if not logging_available():
-        raise PegtubeError("reading an episode log needs the MCAP libraries: pip install 'pegtube[logs]'")
-    from pegtube.logs.read import read_episode
     from pegtube.report.episode import plot_episode
 
-    res, peg, tube, tilt = read_episode(args.results)
+    if str(args.results).endswith(".mcap"):
+        from pegtube.logs import logging_available
+
+        if not logging_available():
+            raise PegtubeError("reading an episode log needs the MCAP libraries: pip install 'pegtube[logs]'")
+        from pegtube.logs.read import read_episode
+
+        res, peg, tube, tilt = read_episode(args.results)
+    else:
+        from pegtube.report.episode import read_result
+
+        res, peg, tube, tilt = read_result(args.results)
     plot_episode(res, peg, tube, tilt, str(plot))
     print(f"{args.results}: {res.outcome} after {res.robot_time_s:.2f} s robot time, "
-          f"{len(res.trace['time_s'])} cycles")
+          f"{len(res.trace.get('time_s', []))} cycles")
     say_written(args, plot)
     return 0
 
@@ -261,10 +268,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    if str(args.results).endswith(".mcap"):
-        return _report_log(args)
+    if str(args.results).endswith((".mcap", ".json")):
+        return _report_episode(args)
     if args.plot:
-        raise PegtubeError("--plot draws an episode log (EPISODE.mcap); a campaign's figures: --out DIR")
+        raise PegtubeError("--plot draws one episode (EPISODE.mcap or EPISODE.json); a campaign's "
+                           "figures: --out DIR")
     from pegtube.campaign import ResultStore
     from pegtube.campaign.runner import load_spec
     from pegtube.report.campaign_report import write_report

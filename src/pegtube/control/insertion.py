@@ -183,9 +183,11 @@ class InsertionController:
             return res
         res.extra["strategy"] = self.strategy.name
         res.extra["start_time_s"] = c.t_start_s  # the robot's clock when the episode began
-        c.recorder.note("episode", c.t_start_s, {
-            "event": "start", "strategy": self.strategy.name, "tilt_deg": self.cfg.tilt_deg,
-            "peg": asdict(self.peg), "tube": asdict(self.tube)})
+        # what the episode ran on, so that a saved result can be drawn again (pegtube report)
+        res.extra["parts"] = {"peg": asdict(self.peg), "tube": asdict(self.tube),
+                              "tilt_deg": self.cfg.tilt_deg}
+        c.recorder.note("episode", c.t_start_s, {"event": "start", "strategy": self.strategy.name,
+                                                 **res.extra["parts"]})
         try:
             res.outcome = body(m)
             res.success = True

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -114,6 +114,19 @@ class EpisodeResult:
             d.pop("trace")
         return _clean(d)
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EpisodeResult:
+        """A result back from :meth:`to_dict` (a saved JSON): every field but the evidence, which
+        stays as it was saved in ``extra["evidence"]``; JSON's nulls stay None (nan before)."""
+        kw = {f.name: d[f.name] for f in fields(cls) if f.name in d and f.name not in ("phases", "evidence")}
+        res = cls(**kw)
+        res.phases = [PhaseRecord(p["name"], p["start_s"], _nan(p.get("end_s")), p.get("note", ""))
+                      for p in d.get("phases", [])]
+        for k, v in res.trace.items():
+            res.trace[k] = [_nan(x) for x in v]
+        res.extra = {**res.extra, "evidence": d.get("evidence", {})}
+        return res
+
     def save(self, path: str | Path) -> Path:
         """Write as JSON (atomically), with what it was made with (``environment``: pegtube and
         its git commit, Python, numpy, scipy, numba, MuJoCo, Dask, the CPU, the date)."""
@@ -121,6 +134,11 @@ class EpisodeResult:
         from pegtube._machine import environment
 
         return atomic_write_text(path, json.dumps({**self.to_dict(), "environment": environment()}))
+
+
+def _nan(v: Any) -> Any:
+    """JSON's null for a number: nan."""
+    return math.nan if v is None else v
 
 
 def _clean(obj: Any) -> Any:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 
@@ -58,3 +59,29 @@ def plot_episode(res: Any, peg: Any, tube: Any, tilt_deg: float, path: str) -> N
     title = (f"r={peg.radius_mm:g} mm, {tube.describe()}, "
              f"tilt {tilt_deg:g}°: {res.outcome[:60]} in {res.robot_time_s:.1f} s robot time")
     save(episode_figure(res, exact, paper, (tube.inner_radius_mm, tube.outer_radius_mm), title), path)
+
+
+def read_result(path: str | Path) -> tuple[Any, Any, Any, float]:
+    """A saved episode result (``--save``, ``EpisodeResult.save``): the result, the peg, the tube
+    and the search tilt [deg].
+
+    Raises:
+        PegtubeError: a file that is not a saved result, or one saved before results named their
+            parts.
+    """
+    import json
+
+    from pegtube.control.outcome import EpisodeResult
+    from pegtube.errors import PegtubeError
+    from pegtube.geometry import Peg, Tube
+
+    try:
+        d = json.loads(Path(path).read_text())
+        parts = d["extra"]["parts"]
+        res = EpisodeResult.from_dict(d)
+        return res, Peg(**parts["peg"]), Tube(**parts["tube"]), float(parts["tilt_deg"])
+    except (OSError, ValueError, TypeError) as exc:
+        raise PegtubeError(f"{path}: not a saved episode result ({type(exc).__name__}: {exc})") from None
+    except KeyError as exc:
+        raise PegtubeError(f"{path}: no {exc} in this result (saved before pegtube recorded the parts "
+                           "with it)") from None
