@@ -107,3 +107,100 @@ def test_a_tube_tilt_a_grasp_offset_could_make_is_not_followed_when_the_cell_say
     untold = replay_episode(docs / "grasp_nist8.csv", 39, "depth")
     assert not untold.episode.success and untold.episode.fault == "jam"
     assert any("tube axis tilted 0.75 deg" in line for line in untold.episode.log)
+
+
+def _flat_turn_heights(grasp: Grasp, tilt_deg: float, r_mm: float, azimuths_deg: np.ndarray) -> np.ndarray:
+    """Brute force: the tool point's height when the crooked peg's lowest rim point touches z = 0,
+    for a turn at ``tilt_deg`` (the rim sampled every 0.002 deg)."""
+    from pegtube.control.robot import rot_from_tool
+
+    G = rot_from_tool(grasp.tilt_deg, grasp.tilt_azimuth_deg)  # the peg in the tool frame
+    o = np.array([*grasp.offset_mm, 0.0])
+    beta = np.radians(np.arange(0.0, 360.0, 0.002))
+    rim = np.column_stack([np.cos(beta), np.sin(beta), 0 * beta]) * r_mm
+    out = []
+    for a in azimuths_deg:
+        R = rot_from_tool(tilt_deg, a)
+        lowest = np.min((R @ (o[:, None] + G @ rim.T))[2])
+        out.append(-lowest)
+    return np.array(out)
+
+
+def test_two_flat_turns_give_the_grasp_back():
+    """The first-harmonic model against the brute-force heights of a crooked peg on a flat face."""
+    from pegtube.control.grasp import first_harmonic, solve_grasp
+
+    grasp = Grasp(0.8, 125.0, (0.35, -0.25))
+    a = np.arange(0.0, 360.0, 2.0)
+    h = [first_harmonic(a, _flat_turn_heights(grasp, t, 3.993, a)) for t in (7.5, 15.0)]
+    est = solve_grasp(h[0], 7.5, h[1], 15.0, 3.993)
+    np.testing.assert_allclose(est.offset_mm, grasp.offset_mm, atol=0.01)  # first order in the tilts
+    assert est.tilt_deg == pytest.approx(0.8, abs=0.02)
+    assert est.tilt_azimuth_deg == pytest.approx(125.0, abs=1.0)
+
+
+class _Echo:
+    """A robot that is where it was told to be."""
+
+    period_s = 0.012
+
+    def __init__(self):
+        self.pose = ToolPose(0.0, 0.0, 10.0)
+
+    def command(self, pose):
+        self.pose = pose
+
+    def read_pose(self):
+        return self.pose
+
+
+@pytest.mark.parametrize("target", [ToolPose(1.0, -2.0, 3.0, 0.0, 0.0), ToolPose(1.0, -2.0, 3.0, 7.5, 200.0),
+                                    ToolPose(-4.0, 0.5, 1.0, 15.0, 35.0)])
+def test_the_robot_shown_as_its_peg_goes_where_the_peg_is_told(target):
+    from pegtube.control.grasp import GraspCorrected, GraspEstimate
+    from pegtube.control.robot import rot_from_tool, tool_axis
+
+    est = GraspEstimate((0.4, -0.3), 1.0, 60.0)
+    inner = _Echo()
+    robot = GraspCorrected(inner, est)
+    robot.command(target)
+    # independently: the real peg of the tool pose sent, from the grasp's definition
+    tool = inner.pose
+    R = rot_from_tool(tool.tilt_deg, tool.azimuth_deg)
+    cap = np.array([tool.x_mm, tool.y_mm, tool.z_mm]) + R @ np.array([0.4, -0.3, 0.0])
+    axis = R @ tool_axis(1.0, 60.0)
+    np.testing.assert_allclose(cap, [target.x_mm, target.y_mm, target.z_mm], atol=1e-9)
+    np.testing.assert_allclose(axis, tool_axis(target.tilt_deg, target.azimuth_deg), atol=1e-6)
+    back = robot.read_pose()
+    assert back.tilt_deg == pytest.approx(target.tilt_deg, abs=1e-4)
+    np.testing.assert_allclose([back.x_mm, back.y_mm, back.z_mm], [target.x_mm, target.y_mm, target.z_mm],
+                               atol=1e-9)
+    assert robot.period_s == 0.012  # the rest is the robot's own
+
+
+@pytest.mark.slow
+def test_a_grasp_measured_on_the_plate_lets_the_crooked_nist_peg_in():
+    """docs/campaigns/grasp_nist8*.csv, trial 1 (grasp 0.97 deg, 0.45 mm): unmeasured, the peg jams
+    11 mm in; measured first on the plate (two turns), the episode runs on the robot shown as its
+    peg and inserts with proof, the estimate within 0.15 mm and 0.35 deg of the truth."""
+    from pathlib import Path
+
+    from pegtube.campaign.runner import find_trial, replay_episode
+
+    docs = Path(__file__).resolve().parent.parent / "docs" / "campaigns"
+    t = find_trial(docs / "grasp_nist8_calibrated.csv", 1, "depth")
+    truth = t.extra["grasp"]
+    rep = replay_episode(docs / "grasp_nist8_calibrated.csv", 1, "depth")
+    res = rep.episode
+    assert res.success and res.evidence.proven and res.extra["truly_inserted"], res.outcome
+    assert rep.stored["success"] is True and rep.row["robot_time_s"] == rep.stored["robot_time_s"]
+    est = res.extra["grasp_estimate"]
+    assert math.dist(est["offset_mm"], truth["offset_mm"]) < 0.15
+    from pegtube.control.robot import tool_axis
+
+    err = math.degrees(math.acos(np.clip(tool_axis(est["tilt_deg"], est["tilt_azimuth_deg"])
+                                         @ tool_axis(truth["tilt_deg"], truth["tilt_azimuth_deg"]), -1, 1)))
+    assert err < 0.35
+    assert res.extra["grasp_calibration_s"] > 10.0  # two turns, not counted in the episode's time
+    untold = replay_episode(docs / "grasp_nist8.csv", 1, "depth")
+    assert not untold.episode.success and untold.episode.fault == "jam"

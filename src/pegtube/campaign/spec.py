@@ -72,6 +72,8 @@ class CampaignSpec:
             ``grasp_tilt_deg`` toward a random azimuth, and its bottom-cap centre is off the tool
             point by a distance drawn uniformly up to ``grasp_offset_mm`` in a random direction
             (:class:`pegtube.sim.Grasp`); 0: a perfect grasp.
+        calibrate_grasp: measure each trial's grasp on the plate's face beside the hole first
+            (``pegtube.sim.run_episode(calibrate_grasp=True)``); plates only.
         method: localization method of the depth strategy.
         max_search_time_s: a search budget per episode (robot time before the insertion;
             ``InsertionConfig.max_search_time_s``), :data:`DEFAULT_SEARCH_BUDGET_S` by default; 0:
@@ -111,6 +113,7 @@ class CampaignSpec:
     friction: float = 0.3
     grasp_tilt_deg: float = 0.0
     grasp_offset_mm: float = 0.0
+    calibrate_grasp: bool = False
     method: str = "auto"
     prior_from_offsets: bool = False
     max_search_time_s: float = DEFAULT_SEARCH_BUDGET_S
@@ -174,6 +177,10 @@ class CampaignSpec:
         check_bool("ideal", self.ideal)
         check_bool("plate", self.plate)
         check_bool("prior_from_offsets", self.prior_from_offsets)
+        check_bool("calibrate_grasp", self.calibrate_grasp)
+        if self.calibrate_grasp and not self.plate:
+            raise PegtubeError("calibrate_grasp = true needs plate = true: the grasp is measured on a "
+                               "flat face beside the hole, which a tube's wall is too narrow for")
         check_choice("method", self.method, ("auto", "argmin", "cusp", "fit", "particle"))
         if not isinstance(self.search, dict):
             raise PegtubeError(f"search={self.search!r}: a table of InsertionConfig settings is required")
@@ -309,6 +316,8 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                     extra["strategy_options"] = dict(spec.strategy_options[s])
                 if grasp:
                     extra["grasp"] = dict(grasp)
+                if spec.calibrate_grasp:
+                    extra["calibrate_grasp"] = True
                 out.append(TrialSpec(i, s, seed, r, r + c, outer, spec.tube_height_mm,
                                      tilt, d * math.cos(ph), d * math.sin(ph), spec.ideal, spec.friction,
                                      spec.method, noise, repeat, f, extra))

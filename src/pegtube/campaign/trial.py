@@ -68,7 +68,8 @@ def episode(t: TrialSpec, video: str | None = None, recorder: Any = None) -> Any
                            "start_uncertainty_mm": t.extra.get("start_uncertainty_mm"),
                            "start_sigma_mm": t.extra.get("start_sigma_mm"),
                            "max_search_time_s": t.extra.get("max_search_time_s")}, "search"),
-                       strategy=strategy_for(t), video=video, recorder=recorder)
+                       strategy=strategy_for(t), video=video, recorder=recorder,
+                       calibrate_grasp=t.extra.get("calibrate_grasp", False))
 
 
 def run_trial(t: TrialSpec) -> dict[str, Any]:

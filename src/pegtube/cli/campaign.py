@@ -55,6 +55,8 @@ def register(sub: Any) -> None:
     cp.add_argument("--grasp-tilt", type=finite, metavar="DEG",
                     help="a crooked grasp: each trial's peg tilted from the tool axis by up to this, "
                          "any azimuth, unknown to the controller (default 0)")
+    cp.add_argument("--calibrate-grasp", action="store_true",
+                    help="measure each trial's grasp on the plate beside the hole first (plates only)")
     cp.add_argument("--grasp-offset", type=finite, metavar="MM",
                     help="a crooked grasp: each trial's peg off the tool point by up to this, any "
                          "direction, unknown to the controller (default 0)")
@@ -116,7 +118,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "offset_sigma_mm": args.offset_sigma,
             "chamfer_mm": args.chamfer, "chamfer_angle_deg": args.chamfer_angle,
             "friction": args.friction, "grasp_tilt_deg": args.grasp_tilt,
-            "grasp_offset_mm": args.grasp_offset,
+            "grasp_offset_mm": args.grasp_offset, "calibrate_grasp": args.calibrate_grasp or None,
             "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability,
             "max_search_time_s": args.max_search_time}
     base.update({k: v for k, v in over.items() if v is not None})

@@ -40,6 +40,9 @@ def register(sub: Any) -> None:
     sp.add_argument("--grasp-offset", type=finite, nargs=2, metavar=("X", "Y"),
                     help="the peg held off the tool point by (X, Y) mm in the tool frame, unknown to "
                          "the controller")
+    sp.add_argument("--calibrate-grasp", action="store_true",
+                    help="measure the grasp first: two tilted turns on the plate beside the hole "
+                         "(a plate only; docs/design-notes.md#crooked-grasp)")
     sp.add_argument("--fault", default="none", metavar="CLASS",
                     help="inject a fault class (see pegtube.sim.FAULT_CLASSES and docs/safety.md)")
     sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
@@ -107,7 +110,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     progress = progress_printer("simulating")
     with open_log(args, peg.radius_mm, lossless=True) as log:
         res = run_episode(peg, tube, tuple(args.offset), tilt_deg=args.tilt, seed=args.seed, cell=cell,
-                          insertion=insertion, video=video, progress=progress, recorder=log)
+                          insertion=insertion, video=video, progress=progress, recorder=log,
+                          calibrate_grasp=args.calibrate_grasp)
     if sys.stderr.isatty():
         sys.stderr.write("\r" + " " * 40 + "\r")
     if save:

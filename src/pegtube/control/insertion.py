@@ -24,14 +24,18 @@ from dataclasses import asdict, dataclass
 
 from pegtube.control.calibration import GravityModel
 from pegtube.control.config import InsertionConfig
+from pegtube.control.grasp import GraspEstimate, first_harmonic, solve_grasp
 from pegtube.control.motions import Motions
 from pegtube.control.outcome import Abort, EpisodeResult, FaultKind
 from pegtube.control.phase import PHASE_IDS, Phase
 from pegtube.control.record import NO_RECORDER, Recorder
-from pegtube.control.robot import Robot
+from pegtube.control.robot import Robot, ToolPose
 from pegtube.control.strategies import DepthStrategy, SearchStrategy
 from pegtube.control.warmup import Prepared, prepare, prepare_process
 from pegtube.geometry import Peg, Tube
+
+#: the two search tilts of a grasp calibration [deg]: far enough apart to separate offset and tilt
+GRASP_TILTS_DEG = (7.5, 15.0)
 
 
 @dataclass(frozen=True)
@@ -151,6 +155,46 @@ class InsertionController:
             return "profile recorded"
 
         return self._episode(body)
+
+    def calibrate_grasp(self, spot_xy_mm: tuple[float, float],
+                        tilts_deg: tuple[float, float] = GRASP_TILTS_DEG,
+                        ) -> tuple[GraspEstimate, EpisodeResult]:
+        """Measure how the gripper holds the peg (:mod:`pegtube.control.grasp`): at ``spot_xy_mm``,
+        a flat spot of the part clear of the hole (the whole tilted rim on the face), a tilted turn
+        at each of two tilts; their first harmonics give the grasp. Once per grasp; then run the
+        episodes on ``GraspCorrected(robot, estimate)``.
+
+        Returns:
+            The estimate and the calibration's own result (its profiles, phases and log; it
+            fails, and the estimate is a perfect grasp, if a turn could not be made).
+        """
+        self._prepared_process()
+        turns: list[dict[str, list[float]]] = []
+
+        def body(m: Motions) -> str:
+            m.tare()
+            p = m.commanded
+            m.move_to(ToolPose(p.x_mm, p.y_mm, p.z_mm, 0.0, 0.0))
+            for tilt in tilts_deg:
+                self._approach(m, tilt)
+                m.move_to(m.commanded.moved(x_mm=spot_xy_mm[0], y_mm=spot_xy_mm[1]))
+                if not m.descend(tilted=True, tilt_deg=tilt):
+                    raise Abort("the peg met no face at the calibration spot: give a flat spot of the "
+                                "part", FaultKind.NO_CONTACT)
+                m.settle(self.cfg.settle_time_s)
+                turns.append(dict(m.rotate()))
+            m.approach(0.0)
+            m.move_to(m.commanded.moved(x_mm=p.x_mm, y_mm=p.y_mm))
+            return "grasp measured"
+
+        res = self._episode(body)
+        if len(turns) < 2:
+            return GraspEstimate((0.0, 0.0), 0.0, 0.0), res
+        h = [first_harmonic(t["alpha_deg"], t["depth_mm"]) for t in turns]
+        est = solve_grasp(h[0], tilts_deg[0], h[1], tilts_deg[1], self.peg.radius_mm)
+        res.extra["grasp_estimate"] = asdict(est)
+        self.motion.log(est.describe())
+        return est, res
 
     def calibrate(self, tilt_deg: float | None = None) -> GravityModel:
         """Identify the F/T offsets and the tool's weight in free air (a short motion, no contact).

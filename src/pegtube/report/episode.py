@@ -22,6 +22,11 @@ def episode_summary(res: Any) -> str:
         lines.append(f"hole direction     {res.hole_direction_deg:7.2f} deg estimated"
                      + (f", {true:7.2f} deg true (where the peg really started: {why})"
                         if true is not None else ""))
+    g = res.extra.get("grasp_estimate") if res.extra else None
+    if g:
+        lines.append(f"grasp measured     cap ({g['offset_mm'][0]:.3f}, {g['offset_mm'][1]:.3f}) mm from the "
+                     f"tool point, axis {g['tilt_deg']:.2f} deg off toward {g['tilt_azimuth_deg']:.0f} deg "
+                     f"(calibration {res.extra.get('grasp_calibration_s', 0.0):.1f} s)")
     if res.estimated_offset_mm is not None:
         eo = res.estimated_offset_mm
         lines.append(f"estimated offset   ({eo[0]:.3f}, {eo[1]:.3f}) mm"

@@ -25,7 +25,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
                 log: Callable[[str], None] | None = None,
                 progress: Callable[[float], None] | None = None,
                 strategy: SearchStrategy | None = None, touch_off: bool = False,
-                recorder: Recorder | None = None) -> EpisodeResult:
+                recorder: Recorder | None = None, calibrate_grasp: bool = False) -> EpisodeResult:
     """Simulate one search-and-insert episode with the peg starting above ``offset_mm``.
 
     Args:
@@ -43,6 +43,10 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         touch_off: let the controller find the surface by touch-off instead of telling it.
         recorder: what every cycle and event is told to (an episode log,
             :class:`pegtube.logs.EpisodeLog`); it is given the true contact force too.
+        calibrate_grasp: measure the grasp first on the plate's face beside the hole
+            (:meth:`InsertionController.calibrate_grasp`), then run the episode on the robot shown
+            as its peg (:class:`pegtube.control.grasp.GraspCorrected`); a plate only. The
+            calibration's robot time is ``extra["grasp_calibration_s"]``, not in ``robot_time_s``.
 
     Returns:
         The controller's result, checked against the simulation's truth: ``success`` only if the
@@ -69,6 +73,9 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         robot = _Observed(robot, sim, video, progress)
     if recorder is not None:
         recorder.simulated(lambda: sim.cycle_true_force_n)
+    grasp = None
+    if calibrate_grasp:
+        robot, grasp = _calibrated(robot, peg, tube, ins, start, log)
     ctrl = InsertionController(robot, peg, tube, ins, log=log, strategy=strategy, recorder=recorder)
     if isinstance(robot, _Observed):
         robot.status = ctrl.status
@@ -95,6 +102,8 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     inserted = (not cell.faults.tube_absent and in_tube[2] < -0.5 * ins.insert_depth_mm
                 and radial < tube.inner_radius_mm - peg.radius_mm + 0.05)
     reported = bool(res.success)
+    if grasp is not None:
+        res.extra.update(grasp)
     res.extra.update({
         "seed": seed, "final_tcp_mm": [float(v) for v in true],
         "start_error_mm": float(np.hypot(*sim.start_error_mm[:2])),  # the robot's hidden one
@@ -120,6 +129,27 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         res.success = False
         res.outcome += " [simulation check: the peg is NOT in the hole]"
     return res
+
+
+def _calibrated(robot: Any, peg: Peg, tube: Tube, ins: InsertionConfig, start: tuple[float, float, float],
+                log: Callable[[str], None] | None) -> tuple[Any, dict[str, Any]]:
+    """The grasp measured on the plate's face beside the hole: the robot shown as its peg, and what
+    the calibration found (for the result's ``extra``)."""
+    from dataclasses import asdict
+
+    from pegtube.control.grasp import GraspCorrected
+
+    if tube.outer_radius_mm is not None:
+        raise PegtubeError("calibrate_grasp needs a flat face beside the hole: a plate (a tube's wall "
+                           "is too narrow for the tilted rim)")
+    # clear of the hole wherever it is in the prior: the whole rim on the face, 2 mm to spare
+    reach = ins.prior_radius_mm(peg.radius_mm) + tube.inner_radius_mm + tube.chamfer_mm + peg.radius_mm + 2.0
+    cal = InsertionController(robot, peg, tube, ins, log=log)
+    est, res = cal.calibrate_grasp((start[0] + reach, start[1]))
+    if not res.success:
+        raise PegtubeError(f"the grasp calibration failed: {res.outcome}")
+    return GraspCorrected(robot, est), {"grasp_estimate": asdict(est),
+                                        "grasp_calibration_s": res.robot_time_s}
 
 
 #: how far the video's camera is from the peg [m]
