@@ -180,7 +180,7 @@ def test_the_robot_shown_as_its_peg_goes_where_the_peg_is_told(target):
 
 @pytest.mark.slow
 def test_a_grasp_measured_on_the_plate_lets_the_crooked_nist_peg_in():
-    """docs/campaigns/grasp_nist8*.csv, trial 1 (grasp 0.97 deg, 0.45 mm): unmeasured, the peg jams
+    """docs/campaigns/grasp_nist8*.csv, trial 1 (grasp tilt 0.65 deg, offset 0.05 mm): unmeasured, it jams
     11 mm in; measured first on the plate (two turns), the episode runs on the robot shown as its
     peg and inserts with proof, the estimate within 0.15 mm and 0.35 deg of the truth."""
     from pathlib import Path
