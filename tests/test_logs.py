@@ -103,6 +103,20 @@ def test_every_cycle_is_logged_with_the_trace_values_and_standard_types(logged):
     assert 0.5 * res.extra["peak_true_force_n"] < max(true) <= res.extra["peak_true_force_n"] + 1e-9
 
 
+def test_logging_changes_nothing_in_the_episode(logged):
+    """The same episode without a log: the same result, field for field, trace included (the
+    loop's timing on this PC's clock and the physics' wall time aside)."""
+    from pegtube.sim.episode import run_episode
+
+    res = logged[0]
+    plain = run_episode(PAPER_PEG, PAPER_TUBE, PAPER_OFFSET_MM, tilt_deg=PAPER_TILT_DEG, seed=3)
+    a, b = res.to_dict(), plain.to_dict()
+    for d in (a, b):
+        d.pop("loop")
+        d["extra"].pop("physics_wall_s")
+    assert a == b
+
+
 def test_the_frames_chain_base_tool_rim_and_the_rim_is_the_lowest_point(logged):
     res, msgs, _, _ = logged
     k = len(msgs["/tf"]) // 2  # a cycle in the rotation or after
@@ -350,6 +364,12 @@ def test_the_live_view_serves_the_channels_on_loopback_in_foxglove_protocol():
         port = s.getsockname()[1]
     log = EpisodeLog(None, 5.0, view_port=port)
     try:
+        # listening on loopback only: /proc/net/tcp's local address of the port is 127.0.0.1
+        listening = [line.split() for line in Path("/proc/net/tcp").read_text().splitlines()[1:]]
+        mine = [f[1] for f in listening if f[3] == "0A" and int(f[1].split(":")[1], 16) == port]
+        assert mine == [f"0100007F:{port:04X}"], mine
+        v6 = [line.split() for line in Path("/proc/net/tcp6").read_text().splitlines()[1:]]
+        assert not [f for f in v6 if int(f[1].split(":")[1], 16) == port]  # nor on IPv6
         with ws.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10,
                         close_timeout=2) as c:
             channels = {}

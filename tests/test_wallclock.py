@@ -49,8 +49,10 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
     # the KUKA link also with an empty numba cache: the first run after an install compiles.
     # The controller at real-time priority, as a real one has a real-time OS, and pegtube at its
     # default (--rt-priority 50), against two CPU-bound processes on two cores
+    # the UR link with an episode log: the loop's bound below holds with logging on (docs/logs.md)
+    log = tmp_path / "episode.mcap"
     r = run_wallclock(cell, hogs=2, cold_cache=link == "kuka-rsi", env=env, workdir=Path(tmp_path),
-                      peer_rt_priority=50)
+                      peer_rt_priority=50, insert_args=("--log", str(log)) if link == "ur-rtde" else ())
     ins, peer = r["insert"], r["peer"]
     assert ins, r["stderr"]
     assert {"send_late", "worst_send_late_s", "max_step_s"} <= peer.keys(), peer
@@ -76,4 +78,10 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
         assert not peer["broke_off"] and peer["late"] < 100, peer
     if link == "ur-rtde":
         assert peer["watchdog_stops"] == 0 and peer["script_state"] == "servoing", peer
+        pytest.importorskip("rosbags")
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([log]) as reader:  # every command logged, none dropped
+            counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/pegtube/target_pose"] == loop["cycles"] and not counts["/pegtube/log"], counts
     assert "connecting to the" in r["stdout"] and "prepared:" in r["stdout"]

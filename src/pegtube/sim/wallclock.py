@@ -43,7 +43,7 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
                   offset_mm: tuple[float, float] = (-7.53, -7.2), seed: int = 0,
                   peer_rt_priority: int = 0, rt_priority: int | None = None,
                   env: dict[str, str] | None = None, timeout_s: float = 240.0,
-                  workdir: str | Path | None = None) -> dict[str, Any]:
+                  workdir: str | Path | None = None, insert_args: tuple[str, ...] = ()) -> dict[str, Any]:
     """One episode through the cell file's link against its controller on the wall clock.
 
     Args:
@@ -53,6 +53,7 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
         peer_rt_priority: SCHED_FIFO priority of the controller (a real one has a real-time OS).
         rt_priority: ``pegtube insert --rt-priority`` (None: its default).
         env: extra environment for both processes (ROS_DOMAIN_ID, ...).
+        insert_args: more arguments for ``pegtube insert`` (``--log FILE.mcap``).
 
     Returns:
         ``{"insert": episode result (dict), "peer": controller report, "stdout", "stderr" and
@@ -73,7 +74,7 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
             with open(out, "w") as fo, open(err, "w") as fe:
                 prio = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
                 ins = subprocess.Popen([sys.executable, "-m", "pegtube.cli", "insert", "--config",
-                                        str(cell_toml), "--save", str(res), *prio], stdout=fo,
+                                        str(cell_toml), "--save", str(res), *prio, *insert_args], stdout=fo,
                                        stderr=fe, env=ins_env)
                 while "connecting to the" not in out.read_text():  # bound and listening
                     if ins.poll() is not None or time.monotonic() > deadline:
