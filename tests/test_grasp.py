@@ -204,3 +204,29 @@ def test_a_grasp_measured_on_the_plate_lets_the_crooked_nist_peg_in():
     assert res.extra["grasp_calibration_s"] > 10.0  # two turns, not counted in the episode's time
     untold = replay_episode(docs / "grasp_nist8.csv", 1, "depth")
     assert not untold.episode.success and untold.episode.fault == "jam"
+
+
+@pytest.mark.slow
+def test_a_cell_file_measures_the_grasp_at_its_spot_through_a_robot_link(tmp_path):
+    """``[search] grasp_calibration_xy_mm``: the dry run of a KUKA RSI cell on a plate measures the
+    grasp there first (the simulated cell's is perfect) and inserts with proof."""
+    import json
+    import subprocess
+    import sys
+
+    cell = tmp_path / "cell.toml"
+    cell.write_text('[robot]\nkind = "kuka-rsi"\nbind_host = "127.0.0.1"\n\n'
+                    '[parts]\npeg_radius_mm = 3.993\ninner_radius_mm = 4.05\nplate = true\n'
+                    'tube_height_mm = 23.0\n\n'
+                    '[search]\ntilt_deg = 7.5\nsurface_z_mm = 0.0\ngrasp_calibration_xy_mm = [16.0, 0.0]\n')
+    p = subprocess.run([sys.executable, "-m", "pegtube.cli", "insert", "--config", str(cell), "--dry-run",
+                        "--dry-run-offset", "1.2", "-0.8", "--json"], capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr + p.stdout[-2000:]
+    rec = json.loads(p.stdout.splitlines()[-1])
+    assert rec["success"] and rec["evidence"]["proven"] and rec["extra"]["dry_run_truly_inserted"]
+    est = rec["extra"]["grasp_estimate"]
+    # a perfect grasp, measured: the compliant gripper and the rim's friction, which the
+    # first-order model lacks, leave up to about 0.15 mm and 0.4 deg (docs/design-notes.md)
+    assert math.hypot(*est["offset_mm"]) < 0.2 and est["tilt_deg"] < 0.5
+    assert rec["extra"]["grasp_calibration_s"] > 10.0

@@ -242,6 +242,10 @@ class InsertionConfig:
         use_offset: move straight to the fitted hole position when the method gives one.
         align_to_tube: straighten to the fitted axis of the tube (a tube not square to the
             robot, up to 3 deg) and insert along it; False keeps the peg vertical.
+        grasp_calibration_xy_mm: a flat spot of the part, clear of the hole, in the base frame
+            [mm]: before each search the grasp is measured there (two tilted turns,
+            :meth:`InsertionController.calibrate_grasp`) and the episode runs on the robot shown as
+            its peg (docs/design-notes.md#crooked-grasp). None: the grasp is taken as perfect.
         grasp_tolerance_mm: how far the gripper may hold the peg's cap centre off the tool point
             [mm]. An offset o adds o sin(tilt) cos(turn) to the profile, which a fit takes for a
             tube tilt; a fitted tube tilt that small an offset could make is not followed
@@ -296,6 +300,7 @@ class InsertionConfig:
     use_offset: bool = True
     align_to_tube: bool = True
     grasp_tolerance_mm: float = 0.0
+    grasp_calibration_xy_mm: tuple[float, float] | None = None
     admittance_damping_n_s_per_mm: float = 3.0
     admittance_integral_time_s: float | None = 0.1
     tool_stiffness_n_per_mm: float | None = None
@@ -333,6 +338,12 @@ class InsertionConfig:
         check_bool("prove_while_inserting", self.prove_while_inserting)
         check_bool("align_to_tube", self.align_to_tube)
         check_number("grasp_tolerance_mm", self.grasp_tolerance_mm, lo=0.0, hi=2.0)
+        spot = self.grasp_calibration_xy_mm
+        if spot is not None:
+            if not (isinstance(spot, tuple | list) and len(spot) == 2):
+                raise PegtubeError(f"grasp_calibration_xy_mm={spot!r}: allowed [x, y] in mm")
+            for v in spot:
+                check_number("grasp_calibration_xy_mm", v)
         if self.touch_force_n >= self.contact_force_n:
             raise PegtubeError(f"touch_force_n={self.touch_force_n:g} must be smaller than "
                                f"contact_force_n={self.contact_force_n:g}")

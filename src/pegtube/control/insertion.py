@@ -21,10 +21,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 from pegtube.control.calibration import GravityModel
 from pegtube.control.config import InsertionConfig
-from pegtube.control.grasp import GraspEstimate, first_harmonic, solve_grasp
+from pegtube.control.grasp import GraspCorrected, GraspEstimate, first_harmonic, solve_grasp
 from pegtube.control.motions import Motions
 from pegtube.control.outcome import Abort, EpisodeResult, FaultKind
 from pegtube.control.phase import PHASE_IDS, Phase
@@ -123,8 +124,22 @@ class InsertionController:
             prepare_process()
 
     def run(self) -> EpisodeResult:
-        """One peg: search (unless a hole is remembered), insert and prove it."""
+        """One peg: search (unless a hole is remembered), insert and prove it.
+
+        With ``grasp_calibration_xy_mm`` the grasp is measured there first, and the episode runs
+        on the robot shown as its peg; the calibration's robot time is
+        ``extra["grasp_calibration_s"]``, its estimate ``extra["grasp_estimate"]``.
+        """
         self._prepared_process()
+        spot = self.cfg.grasp_calibration_xy_mm
+        grasp: dict[str, Any] = {}
+        if spot is not None:
+            est, cal = self.calibrate_grasp((float(spot[0]), float(spot[1])))
+            if not cal.success:
+                cal.outcome = f"the grasp calibration failed: {cal.outcome}"
+                return cal
+            self.motion.cycle.robot = GraspCorrected(self.robot, est)
+            grasp = {"grasp_estimate": asdict(est), "grasp_calibration_s": cal.robot_time_s}
 
         def body(m: Motions) -> str:
             m.tare()
@@ -134,7 +149,12 @@ class InsertionController:
                 self._search_and_insert(m)
             return self._prove(m)
 
-        return self._episode(body)
+        try:
+            res = self._episode(body)
+        finally:
+            self.motion.cycle.robot = self.robot
+        res.extra.update(grasp)
+        return res
 
     def measure_profile(self) -> EpisodeResult:
         """Approach, touch down tilted and record one revolution; no localization, no insertion.

@@ -73,9 +73,8 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
         robot = _Observed(robot, sim, video, progress)
     if recorder is not None:
         recorder.simulated(lambda: sim.cycle_true_force_n)
-    grasp = None
     if calibrate_grasp:
-        robot, grasp = _calibrated(robot, peg, tube, ins, start, log)
+        ins = replace(ins, grasp_calibration_xy_mm=_calibration_spot(peg, tube, ins, start))
     ctrl = InsertionController(robot, peg, tube, ins, log=log, strategy=strategy, recorder=recorder)
     if isinstance(robot, _Observed):
         robot.status = ctrl.status
@@ -102,8 +101,6 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     inserted = (not cell.faults.tube_absent and in_tube[2] < -0.5 * ins.insert_depth_mm
                 and radial < tube.inner_radius_mm - peg.radius_mm + 0.05)
     reported = bool(res.success)
-    if grasp is not None:
-        res.extra.update(grasp)
     res.extra.update({
         "seed": seed, "final_tcp_mm": [float(v) for v in true],
         "start_error_mm": float(np.hypot(*sim.start_error_mm[:2])),  # the robot's hidden one
@@ -131,25 +128,15 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     return res
 
 
-def _calibrated(robot: Any, peg: Peg, tube: Tube, ins: InsertionConfig, start: tuple[float, float, float],
-                log: Callable[[str], None] | None) -> tuple[Any, dict[str, Any]]:
-    """The grasp measured on the plate's face beside the hole: the robot shown as its peg, and what
-    the calibration found (for the result's ``extra``)."""
-    from dataclasses import asdict
-
-    from pegtube.control.grasp import GraspCorrected
-
+def _calibration_spot(peg: Peg, tube: Tube, ins: InsertionConfig,
+                      start: tuple[float, float, float]) -> tuple[float, float]:
+    """A flat spot of the plate beside the hole for the grasp calibration: clear of the hole
+    wherever it is in the prior, the whole tilted rim on the face, 2 mm to spare."""
     if tube.outer_radius_mm is not None:
         raise PegtubeError("calibrate_grasp needs a flat face beside the hole: a plate (a tube's wall "
                            "is too narrow for the tilted rim)")
-    # clear of the hole wherever it is in the prior: the whole rim on the face, 2 mm to spare
     reach = ins.prior_radius_mm(peg.radius_mm) + tube.inner_radius_mm + tube.chamfer_mm + peg.radius_mm + 2.0
-    cal = InsertionController(robot, peg, tube, ins, log=log)
-    est, res = cal.calibrate_grasp((start[0] + reach, start[1]))
-    if not res.success:
-        raise PegtubeError(f"the grasp calibration failed: {res.outcome}")
-    return GraspCorrected(robot, est), {"grasp_estimate": asdict(est),
-                                        "grasp_calibration_s": res.robot_time_s}
+    return (start[0] + reach, start[1])
 
 
 #: how far the video's camera is from the peg [m]
