@@ -16,6 +16,14 @@ Protocol (written out in docs/benchmark.md, which this script regenerates):
 * Success = inserted 12 mm deep *and* proven by the controller's evidence (walls found across
   the bore); the simulator's truth is recorded beside it (false successes are counted).
 
+The IndustReal protocol beside it (the same page): IndustReal's real-robot insert task
+(``NVlabs/industreallib``, ``src/industreallib/tasks/instance_configs/insert_pegs.yaml``: the peg
+started 10 mm off in x and y at most, known to the robot through the hole's observation, whose
+noise is +-2 mm per axis; 20 s for the task) on the four NIST round pegs, at the asset file's
+dimensions and at the simulation collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45
+deg chamfer at the top). The start error is the observation noise, uniform +-2 mm per axis; the
+search budget 20 s; "within 20 s" counts the successes whose whole episode took at most 20 s.
+
 Run: ``make benchmark`` (or ``python benchmarks/public_benchmark.py``). Campaign files go to
 docs/benchmark/ and are resumed if interrupted; ``--summarize`` only rewrites the report.
 """
@@ -65,6 +73,44 @@ GEOMETRIES = (
 )
 
 
+#: IndustReal's protocol: the observation noise (uniform, per axis), the task's time, trials
+INDUSTREAL_NOISE_MM = 2.0
+INDUSTREAL_TIME_S = 20.0
+INDUSTREAL_TRIALS = 40
+INDUSTREAL_SOURCE = ("NVlabs/industreallib, src/industreallib/tasks/instance_configs/insert_pegs.yaml "
+                     "(goals.guide: xy_perturbation 0.010 m; motion.duration 20 s) and the README's "
+                     "+-2 mm hole observation noise")
+#: the two sets: the asset file's dimensions, and the collision meshes' (bore 1.0 mm wider, 25 mm
+#: deep, a 1 mm x 45 deg chamfer)
+INDUSTREAL_SETS = ("asset", "mesh")
+
+
+def industreal_geometry(g: Geometry, which: str) -> tuple[Geometry, float]:
+    """A NIST peg under IndustReal's protocol: the geometry and the chamfer width [mm]."""
+    if which == "asset":
+        return g, 0.0
+    return Geometry(g.name, g.peg_diameter_mm, g.hole_diameter_mm + 1.0, 25.0), 1.0
+
+
+def industreal_spec(g: Geometry, which: str, trials: int):  # pegtube imported lazily
+    from pegtube.campaign import CampaignSpec
+
+    geo, chamfer = industreal_geometry(g, which)
+    return CampaignSpec.from_mapping({
+        "trials": trials, "seed": 2020, "strategies": list(STRATEGIES), "plate": True,
+        "peg_radius_mm": geo.peg_diameter_mm / 2, "clearance_mm": geo.clearance_mm,
+        "tube_height_mm": geo.depth_mm, "chamfer_mm": chamfer, "chamfer_angle_deg": 45.0,
+        "tilt_deg": 7.5, "friction": 0.3, "offset_uniform_mm": INDUSTREAL_NOISE_MM,
+        "prior_from_offsets": True, "max_search_time_s": INDUSTREAL_TIME_S})
+
+
+def industreal_path(g: Geometry, which: str) -> Path:
+    return OUT / f"industreal_{which}_{g.name}.csv"
+
+
+NIST = tuple(g for g in GEOMETRIES if g.name.startswith("nist"))
+
+
 def spec_for(g: Geometry, sigma_mm: float, trials: int):  # pegtube imported lazily
     from pegtube.campaign import CampaignSpec
 
@@ -91,6 +137,12 @@ def run_all(trials: int, workers: int) -> None:
             print(f"{g.name}, sigma {s:g} mm -> {path.relative_to(ROOT)}", flush=True)
             run_campaign(spec_for(g, s, trials), path, workers=workers, resume=path.exists(),
                          progress=True)
+    for which in INDUSTREAL_SETS:
+        for g in NIST:
+            path = industreal_path(g, which)
+            print(f"IndustReal protocol, {which} set, {g.name} -> {path.relative_to(ROOT)}", flush=True)
+            run_campaign(industreal_spec(g, which, INDUSTREAL_TRIALS), path, workers=workers,
+                         resume=path.exists(), progress=True)
 
 
 def _rows(path: Path) -> list[dict[str, Any]]:
@@ -123,6 +175,29 @@ def summarize() -> list[dict[str, Any]]:
                     "max_true_n": float(np.nanmax(true_f)) if true_f.size else math.nan,
                     "false": sum(bool(r["false_success"]) for r in rs),
                     "timeouts": sum(r["fault_kind"] == "timeout" for r in rs),
+                })
+    return table
+
+
+def summarize_industreal() -> list[dict[str, Any]]:
+    from pegtube.report.campaign_report import wilson_interval
+
+    table = []
+    for which in INDUSTREAL_SETS:
+        for g in NIST:
+            rows = _rows(industreal_path(g, which))
+            for strat in STRATEGIES:
+                rs = [r for r in rows if r["strategy"] == strat]
+                n = len(rs)
+                k = sum(bool(r["success"]) for r in rs)
+                k20 = sum(bool(r["success"]) and float(r["robot_time_s"]) <= INDUSTREAL_TIME_S for r in rs)
+                lo, hi = wilson_interval(k20, n) if n else (math.nan, math.nan)
+                t_ok = np.array([float(r["robot_time_s"]) for r in rs if r["success"]], dtype=float)
+                table.append({
+                    "set": which, "geometry": g.name, "strategy": strat, "n": n, "k": k, "k20": k20,
+                    "lo": lo, "hi": hi, "median_s": float(np.median(t_ok)) if t_ok.size else math.nan,
+                    "max_true_n": max((float(r["peak_true_force_n"]) for r in rs), default=math.nan),
+                    "false": sum(bool(r["false_success"]) for r in rs),
                 })
     return table
 
@@ -219,7 +294,41 @@ def write_doc(table: list[dict[str, Any]], machine: str) -> None:
             f"{r['timeouts']} | "
             f"{float(r['max_true_n']):.1f} | {r['false']} |")
     lines += ["", "![success and time per geometry](benchmark/benchmark.png)", ""]
+    lines += industreal_doc(summarize_industreal())
     DOC.write_text("\n".join(lines) + "\n")
+
+
+def industreal_doc(table: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "## The IndustReal protocol",
+        "",
+        f"From {INDUSTREAL_SOURCE}. IndustReal perturbs the start by up to 10 mm in x and y, 10-20 mm "
+        "above the hole and +-5 deg in yaw, and tells the robot where the hole is through an "
+        f"observation with +-{INDUSTREAL_NOISE_MM:g} mm of noise per axis: what the robot does not know "
+        f"is that noise. Here the start error is uniform in +-{INDUSTREAL_NOISE_MM:g} mm per axis "
+        "(the prior told: the square's corner, + 0.5 mm); yaw does not matter for a round peg, and the "
+        "10-20 mm above the hole add a free-air descent (under 0.5 s at the approach speed) that "
+        "pegtube's episodes, which start 2 mm above the surface, do not include. The task's "
+        f"{INDUSTREAL_TIME_S:g} s: the search budget, and *within {INDUSTREAL_TIME_S:g} s* counts the "
+        f"successes whose whole episode took at most {INDUSTREAL_TIME_S:g} s. The real-robot config "
+        "states no success criterion of its own: success is pegtube's (inserted 12 mm deep and proven "
+        "by the walls). Two sets: the asset file's dimensions (as above), and the simulation "
+        "collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45 deg chamfer at the top). "
+        f"{INDUSTREAL_TRIALS} seeded trials per peg and set, every strategy on the same trials.",
+        "",
+        f"| set | geometry | strategy | n | inserted | within {INDUSTREAL_TIME_S:g} s [95 % CI] | "
+        "median time [s] | max true force [N] | false successes |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in table:
+        if not r["n"]:
+            lines.append(f"| {r['set']} | {r['geometry']} | {r['strategy']} | 0 | not run" + " |" * 5)
+            continue
+        lines.append(
+            f"| {r['set']} | {r['geometry']} | {r['strategy']} | {r['n']} | {r['k']} | "
+            f"{100 * r['k20'] / r['n']:.0f} % [{100 * float(r['lo']):.0f}, {100 * float(r['hi']):.0f}] | "
+            f"{float(r['median_s']):.1f} | {float(r['max_true_n']):.1f} | {r['false']} |")
+    return [*lines, ""]
 
 
 def main() -> int:

@@ -63,6 +63,9 @@ class CampaignSpec:
         offset_sigma_mm: if > 0, the start offsets are Gaussian instead: x and y drawn
             independently with this standard deviation [mm] (a vision system's error);
             ``offset_frac`` is then not used.
+        offset_uniform_mm: if > 0, the start offsets are x and y drawn independently and uniformly
+            in [-this, this] [mm] (IndustReal's observation noise); ``offset_frac`` is then not
+            used. Not with ``offset_sigma_mm``.
         ideal: switch off the imperfections (friction stays).
         force_noise_n: F/T noise, 1 sigma (range allowed; the paper's +-0.15 N is 0.05).
         repeatability_mm: robot repeatability (range allowed; the paper's 0.1).
@@ -107,6 +110,7 @@ class CampaignSpec:
     tilt_deg: float | tuple[float, float] = (7.5, 7.5)
     offset_frac: float | tuple[float, float] = (0.0, 1.2)
     offset_sigma_mm: float = 0.0
+    offset_uniform_mm: float = 0.0
     ideal: bool = False
     force_noise_n: float | tuple[float, float] = (0.05, 0.05)
     repeatability_mm: float | tuple[float, float] = (0.1, 0.1)
@@ -124,6 +128,8 @@ class CampaignSpec:
         """The prior radius handed to the strategies with ``prior_from_offsets`` [mm]."""
         if self.offset_sigma_mm > 0:
             return GAUSSIAN_99_RADIUS * self.offset_sigma_mm + 0.5
+        if self.offset_uniform_mm > 0:  # the square's corner
+            return math.sqrt(2.0) * self.offset_uniform_mm + 0.5
         return self.range_of("offset_frac")[1] * peg_radius_mm + 0.5
 
     def range_of(self, name: str) -> tuple[float, float]:
@@ -174,6 +180,9 @@ class CampaignSpec:
         check_number("grasp_offset_mm", self.grasp_offset_mm, lo=0.0, hi=2.0)
         check_number("max_search_time_s", self.max_search_time_s, lo=0.0, hi=3600.0)
         check_number("offset_sigma_mm", self.offset_sigma_mm, lo=0.0, hi=_MAX_START_MM / 5)
+        check_number("offset_uniform_mm", self.offset_uniform_mm, lo=0.0, hi=_MAX_START_MM / 2)
+        if self.offset_uniform_mm > 0 and self.offset_sigma_mm > 0:
+            raise PegtubeError("offset_uniform_mm and offset_sigma_mm: give one start error, not both")
         check_bool("ideal", self.ideal)
         check_bool("plate", self.plate)
         check_bool("prior_from_offsets", self.prior_from_offsets)
@@ -297,6 +306,9 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
         repeat = float(rng.uniform(*spec.range_of("repeatability_mm")))
         if spec.offset_sigma_mm > 0:  # drawn last: every other draw of the trial stays the same
             ex, ey = (float(v) for v in rng.normal(0.0, spec.offset_sigma_mm, 2))
+            d, ph = math.hypot(ex, ey), math.atan2(ey, ex)
+        elif spec.offset_uniform_mm > 0:
+            ex, ey = (float(v) for v in rng.uniform(-spec.offset_uniform_mm, spec.offset_uniform_mm, 2))
             d, ph = math.hypot(ex, ey), math.atan2(ey, ex)
         grasp = _grasp(spec, i)
         for f in spec.faults:
