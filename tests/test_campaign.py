@@ -238,3 +238,26 @@ def test_campaign_help_names_every_strategy():
     out = cli("campaign", "--help", timeout=60)
     line = " ".join(out.stdout.split())  # argparse wraps the help
     assert out.returncode == 0 and f"any of {' '.join(STRATEGIES)}" in line
+
+
+def test_uniform_start_errors_per_axis_leave_every_other_draw_as_it_was():
+    """``offset_uniform_mm`` (IndustReal's observation noise): x and y uniform in the square, drawn
+    last; the prior told is the square's corner; not together with ``offset_sigma_mm``."""
+    import math
+
+    import numpy as np
+
+    from pegtube.errors import PegtubeError
+
+    base = dict(trials=300, strategies=("depth",), plate=True, peg_radius_mm=4.0)
+    square = make_trials(CampaignSpec(**base, offset_uniform_mm=2.0))
+    plain = make_trials(CampaignSpec(**base))
+    xy = np.array([(t.offset_x_mm, t.offset_y_mm) for t in square])
+    assert np.all(np.abs(xy) <= 2.0) and np.all(np.abs(xy).max(axis=0) > 1.95)
+    assert abs(float(np.mean(np.abs(xy)))) == pytest.approx(1.0, abs=0.1)  # uniform: mean |x| = h / 2
+    assert [(t.seed, t.force_noise_n, t.tilt_deg) for t in square] == \
+        [(t.seed, t.force_noise_n, t.tilt_deg) for t in plain]
+    spec = CampaignSpec(**base, offset_uniform_mm=2.0, prior_from_offsets=True)
+    assert spec.prior_radius_mm(4.0) == pytest.approx(2.0 * math.sqrt(2.0) + 0.5)
+    with pytest.raises(PegtubeError, match="give one start error"):
+        CampaignSpec(**base, offset_uniform_mm=2.0, offset_sigma_mm=1.0)
