@@ -80,7 +80,7 @@ def register(sub: Any) -> None:
                     help="after the campaign, replay the trials --log-trials names with an MCAP log each, "
                          "DIR/<strategy>_<fault>_<trial>.mcap (docs/logs.md)")
     cp.add_argument("--log-trials", choices=("failures", "all"), default="failures",
-                    help="which trials --log-dir logs (default: failures)")
+                    help="which trials --log-dir logs")
     cp.set_defaults(func=cmd_campaign)
 
     rp = sub.add_parser("replay", help="run one stored campaign trial again, alone")
