@@ -151,54 +151,48 @@ def _rows(path: Path) -> list[dict[str, Any]]:
     return ResultStore(path).rows() if path.exists() else []
 
 
-def summarize() -> list[dict[str, Any]]:
+def _stats(rs: list[dict[str, Any]], within_s: float = math.inf) -> dict[str, Any]:
+    """One strategy's rows of one cell: counts, the Wilson interval of the successes within
+    ``within_s``, times, forces."""
     from pegtube.report.campaign_report import wilson_interval
 
+    n = len(rs)
+    k = sum(bool(r["success"]) for r in rs)
+    k_within = sum(bool(r["success"]) and float(r["robot_time_s"]) <= within_s for r in rs)
+    lo, hi = wilson_interval(k_within, n) if n else (math.nan, math.nan)
+    t_ok = np.array([float(r["robot_time_s"]) for r in rs if r["success"]], dtype=float)
+    t_all = np.array([float(r["robot_time_s"]) for r in rs], dtype=float)
+    true_f = np.array([float(r["peak_true_force_n"]) for r in rs], dtype=float)
+    return {
+        "n": n, "k": k, "k_within": k_within, "success": k / n if n else math.nan, "lo": lo, "hi": hi,
+        "median_s": float(np.median(t_ok)) if t_ok.size else math.nan,
+        "p90_s": float(np.percentile(t_ok, 90)) if t_ok.size else math.nan,
+        "mean_all_s": float(np.mean(t_all)) if t_all.size else math.nan,
+        "max_true_n": float(np.nanmax(true_f)) if true_f.size else math.nan,
+        "false": sum(bool(r["false_success"]) for r in rs),
+        "timeouts": sum(r["fault_kind"] == "timeout" for r in rs),
+    }
+
+
+def summarize() -> list[dict[str, Any]]:
     table = []
     for g in GEOMETRIES:
         for s in SIGMAS_MM:
             rows = _rows(csv_path(g, s))
             for strat in STRATEGIES:
-                rs = [r for r in rows if r["strategy"] == strat]
-                n = len(rs)
-                k = sum(bool(r["success"]) for r in rs)
-                lo, hi = wilson_interval(k, n) if n else (math.nan, math.nan)
-                t_ok = np.array([float(r["robot_time_s"]) for r in rs if r["success"]], dtype=float)
-                t_all = np.array([float(r["robot_time_s"]) for r in rs], dtype=float)
-                true_f = np.array([float(r["peak_true_force_n"]) for r in rs], dtype=float)
-                table.append({
-                    "geometry": g.name, "sigma_mm": s, "strategy": strat, "n": n, "k": k,
-                    "success": k / n if n else math.nan, "lo": lo, "hi": hi,
-                    "median_s": float(np.median(t_ok)) if t_ok.size else math.nan,
-                    "p90_s": float(np.percentile(t_ok, 90)) if t_ok.size else math.nan,
-                    "mean_all_s": float(np.mean(t_all)) if t_all.size else math.nan,
-                    "max_true_n": float(np.nanmax(true_f)) if true_f.size else math.nan,
-                    "false": sum(bool(r["false_success"]) for r in rs),
-                    "timeouts": sum(r["fault_kind"] == "timeout" for r in rs),
-                })
+                stats = _stats([r for r in rows if r["strategy"] == strat])
+                table.append({"geometry": g.name, "sigma_mm": s, "strategy": strat, **stats})
     return table
 
 
 def summarize_industreal() -> list[dict[str, Any]]:
-    from pegtube.report.campaign_report import wilson_interval
-
     table = []
     for which in INDUSTREAL_SETS:
         for g in NIST:
             rows = _rows(industreal_path(g, which))
             for strat in STRATEGIES:
-                rs = [r for r in rows if r["strategy"] == strat]
-                n = len(rs)
-                k = sum(bool(r["success"]) for r in rs)
-                k20 = sum(bool(r["success"]) and float(r["robot_time_s"]) <= INDUSTREAL_TIME_S for r in rs)
-                lo, hi = wilson_interval(k20, n) if n else (math.nan, math.nan)
-                t_ok = np.array([float(r["robot_time_s"]) for r in rs if r["success"]], dtype=float)
-                table.append({
-                    "set": which, "geometry": g.name, "strategy": strat, "n": n, "k": k, "k20": k20,
-                    "lo": lo, "hi": hi, "median_s": float(np.median(t_ok)) if t_ok.size else math.nan,
-                    "max_true_n": max((float(r["peak_true_force_n"]) for r in rs), default=math.nan),
-                    "false": sum(bool(r["false_success"]) for r in rs),
-                })
+                stats = _stats([r for r in rows if r["strategy"] == strat], INDUSTREAL_TIME_S)
+                table.append({"set": which, "geometry": g.name, "strategy": strat, **stats})
     return table
 
 
@@ -326,7 +320,8 @@ def industreal_doc(table: list[dict[str, Any]]) -> list[str]:
             continue
         lines.append(
             f"| {r['set']} | {r['geometry']} | {r['strategy']} | {r['n']} | {r['k']} | "
-            f"{100 * r['k20'] / r['n']:.0f} % [{100 * float(r['lo']):.0f}, {100 * float(r['hi']):.0f}] | "
+            f"{100 * r['k_within'] / r['n']:.0f} % "
+            f"[{100 * float(r['lo']):.0f}, {100 * float(r['hi']):.0f}] | "
             f"{float(r['median_s']):.1f} | {float(r['max_true_n']):.1f} | {r['false']} |")
     return [*lines, ""]
 
