@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 
 from pegtube._machine import machine_line
-from pegtube.sim.wallclock import run_wallclock
+from pegtube.sim.wallclock import run_wallclock, unexplained_gaps
 
 PARTS = """
 [parts]
@@ -61,8 +61,8 @@ def main() -> None:
                     help="pegtube insert --rt-priority (default: its own, 50; 0: normal priority)")
     a = ap.parse_args()
     print(machine_line())
-    print("link      hogs cache  outcome   gap max  p99  (periods of 12 ms)  >2 periods  own work max   "
-          "controller saw")
+    print("link      hogs cache  outcome   gap max  p99  (periods of 12 ms)  >2 periods (unexplained)  "
+          "own work max   controller saw; the host took (steal)")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for link in a.links:
@@ -91,11 +91,15 @@ def main() -> None:
                             saw = "(a driver publishes regardless)"
                         saw += (f"; its own sends late > 3 ms: {peer.get('send_late')}, worst "
                                 f"{1e3 * peer.get('worst_send_late_s', 0):.1f} ms")
+                        stolen = r["stolen"].total_s()
+                        saw += "; stolen " + (" + ".join(f"{v:.2f}" for v in stolen) + " s"
+                                              if stolen else "n/a")
                         ok = "inserted" if ins.get("success") else (ins.get("fault") or "failed")
                         print(f"{link:9s} {hogs:4d} {'cold' if cold else 'warm':5s}  {ok:9s} "
                               f"{1e3 * loop['max_gap_s']:5.1f} {1e3 * loop['p99_gap_s']:5.1f} ms "
                               f"({loop['max_gap_s'] / p:4.2f} / {loop['p99_gap_s'] / p:4.2f})     "
-                              f"{loop['late_cycles']:5d}      {1e3 * loop['max_work_s']:5.1f} ms "
+                              f"{loop['late_cycles']:5d} ({len(unexplained_gaps(r)):d})    "
+                              f"{1e3 * loop['max_work_s']:5.1f} ms "
                               f"({loop['worst_work_phase']})  {saw}", flush=True)
 
 

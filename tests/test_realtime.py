@@ -29,7 +29,30 @@ def test_loop_stats_count_the_gaps_over_two_periods_and_where_they_were():
     assert s.worst_gap_phase == "insert" and s.worst_work_phase == "insert"
     assert s.max_work_s == pytest.approx(0.010) and s.median_gap_s == pytest.approx(0.012)
     assert "2 over 2 periods" in s.describe() and "(longest in insert)" in s.describe()
+    # each late gap by itself: where it ended on the host's clock and how long it was
+    assert s.late_gaps == [(0.060, pytest.approx(0.036)), (0.110, pytest.approx(0.038))]
     assert LoopStats(0.012, 1).describe() == "1 command(s)" and math.isnan(LoopStats(0.012).max_gap_s)
+
+
+def test_a_late_gap_is_explained_only_by_what_happened_during_it():
+    from pegtube.sim.wallclock import StolenTime, unexplained_gaps
+
+    host = StolenTime()
+    host.tick_s = 0.01  # /proc/stat counts in ticks of 10 ms
+    host._t = [0.0, 1.0, 1.2, 2.0, 2.2, 3.0, 3.2]
+    # vCPU 1 lost 100 ms between 1.0 and 1.2, vCPU 0 20 ms between 2.0 and 2.2
+    host._ticks = [[0, 0], [0, 0], [0, 10], [0, 10], [2, 10], [2, 10], [2, 10]]
+    gaps = [(1.11, 0.110), (2.11, 0.110), (3.11, 0.110), (3.5, 0.030)]
+    res = {"insert": {"loop": {"period_s": 0.012, "late_gaps": gaps}},
+           "peer": {"late_sends": [(3.0, 0.090)]}, "stolen": host}
+    left = unexplained_gaps(res)
+    # the first gap: 110 ms within 24 ms + 100 ms stolen (+ a tick); the third: a send 90 ms late
+    # in it; the second: 20 ms stolen does not make 110 ms; the fourth: a late send before it
+    assert [round(g["gap_s"], 3) for g in left] == [0.110, 0.030]
+    assert left[0]["stolen_s"] == pytest.approx(0.02) and left[1]["send_late_s"] == 0.0
+    assert host.total_s() == [pytest.approx(0.02), pytest.approx(0.1)]
+    res["stolen"] = StolenTime()  # a machine that reports no stolen time: only the controller explains
+    assert len(unexplained_gaps(res)) == 3
 
 
 def test_the_timer_sees_a_garbage_collection():

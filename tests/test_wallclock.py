@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from pegtube.control.realtime import LATE_PERIODS
-from pegtube.sim.wallclock import run_wallclock
+from pegtube.sim.wallclock import run_wallclock, unexplained_gaps
 
 # one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("realtime")
@@ -58,21 +58,28 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
     assert {"send_late", "worst_send_late_s", "max_step_s"} <= peer.keys(), peer
     loop = ins["loop"]
     periods = loop["max_gap_s"] / loop["period_s"]
+    stolen = r["stolen"].total_s()
+    unexplained = unexplained_gaps(r)
     record_property("loop", f"{link}: {loop['cycles']} commands of {1e3 * loop['period_s']:.1f} ms, "
                             f"gap max {periods:.2f} periods (in {loop['worst_gap_phase']}), "
-                            f"{loop['late_cycles']} over {LATE_PERIODS:g}; "
-                            f"own work max {1e3 * loop['max_work_s']:.1f} ms; the controller sent late "
-                            f"{peer['send_late']} times (worst {1e3 * peer['worst_send_late_s']:.1f} ms, "
-                            f"longest physics cycle {1e3 * peer['max_step_s']:.1f} ms)")
+                            f"{loop['late_cycles']} over {LATE_PERIODS:g}, {len(unexplained)} of them "
+                            f"unexplained; own work max {1e3 * loop['max_work_s']:.1f} ms; the controller "
+                            f"sent late {peer['send_late']} times (worst "
+                            f"{1e3 * peer['worst_send_late_s']:.1f} ms, longest physics cycle "
+                            f"{1e3 * peer['max_step_s']:.1f} ms); the host took "
+                            + (" and ".join(f"{v:.2f}" for v in stolen) + " s of the vCPUs" if stolen
+                               else "no time it reports"))
     assert ins["success"] and ins["evidence"]["proven"], ins["outcome"]
     assert peer["truly_inserted"] and peer["error"] is None, peer
     # No gap over two periods that the loop made. The simulated controller computes the cell's
     # physics between its sends on this computer, and a contact-heavy cycle can take longer than
-    # the period (in one run beside three CPU hogs: a send 22 ms late, a 2.9-period gap); a real
-    # controller does not. So a gap over two periods must come with a late send of the
-    # controller's own that explains it, and the loop's own work must stay within a period.
-    assert loop["late_cycles"] <= peer["send_late"], (loop, peer)
-    assert loop["max_gap_s"] <= LATE_PERIODS * loop["period_s"] + peer["worst_send_late_s"], (loop, peer)
+    # the period (in one run beside three CPU hogs: a send 22 ms late, a 2.9-period gap); and the
+    # hypervisor can deschedule a vCPU (on CI one ROS 2 gap of 112 ms, own work 0.9 ms, the
+    # controller's sends at most 10 ms late). A real controller has a CPU of its own. So each gap
+    # over two periods must be explained by the controller's late sends in it or the time the
+    # host took from the vCPUs then, and the loop's own work must stay within a period.
+    assert len(loop["late_gaps"]) == loop["late_cycles"], loop  # every late gap is listed
+    assert not unexplained, (unexplained, loop, peer)
     assert loop["max_work_s"] < loop["period_s"], loop
     if link == "kuka-rsi":
         assert not peer["broke_off"] and peer["late"] < 100, peer

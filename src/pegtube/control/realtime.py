@@ -23,13 +23,15 @@ import threading
 import time
 import weakref
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 #: a gap between two commands longer than this many periods counts as a late cycle
 LATE_PERIODS = 2.0
+#: how many late gaps a :class:`LoopStats` lists one by one (the count is always complete)
+MAX_LATE_LISTED = 100
 #: the control loop's default SCHED_FIFO priority (ros2_control's controller manager asks for 50)
 DEFAULT_RT_PRIORITY = 50
 
@@ -145,6 +147,10 @@ class LoopStats:
         gc_max_s: the longest garbage-collector pause during the episode [s].
         gc_collections: how many collections ran.
         worst_gap_phase, worst_work_phase: the phase of the longest gap, of the longest work.
+        late_gaps: the late gaps one by one (the first :data:`MAX_LATE_LISTED`), each
+            ``(end, length)`` [s], ``end`` on ``time.perf_counter``'s clock (CLOCK_MONOTONIC on
+            Linux: one clock for every process of the machine), so that a test can hold each one
+            against what the controller and the host did at that moment.
         clock_waits: the robot's clock waited for the loop (a simulated cell): the gaps are the
             computer's time per cycle, not a real-time figure, and the summary says so.
     """
@@ -162,6 +168,7 @@ class LoopStats:
     worst_gap_phase: str = ""
     worst_work_phase: str = ""
     clock_waits: bool = False
+    late_gaps: list[tuple[float, float]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -229,10 +236,12 @@ class LoopTimer:
         k = min(len(self._back), n - 1)  # each state received, to the command after it
         work = t[1:k + 1] - np.asarray(self._back[:k]) if k else np.full(1, math.nan)
         ph = self._phases
+        late = np.flatnonzero(gaps > LATE_PERIODS * self.period_s)
         return LoopStats(self.period_s, n, float(gaps.max()), float(np.percentile(gaps, 99)),
-                         float(np.median(gaps)), int(np.count_nonzero(gaps > LATE_PERIODS * self.period_s)),
+                         float(np.median(gaps)), len(late),
                          float(np.nanmax(work)), float(np.nanpercentile(work, 99)), self._gc_max, self._gc_n,
-                         ph[int(np.argmax(gaps)) + 1], ph[int(np.nanargmax(work)) + 1] if k else "")
+                         ph[int(np.argmax(gaps)) + 1], ph[int(np.nanargmax(work)) + 1] if k else "",
+                         late_gaps=[(float(t[i + 1]), float(gaps[i])) for i in late[:MAX_LATE_LISTED]])
 
     def stop(self) -> LoopStats:
         """Stop timing the garbage collector; the episode's figures."""

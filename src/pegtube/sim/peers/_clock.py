@@ -10,11 +10,13 @@ figures: a gap over two periods that the controller's own late send explains is 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 #: a send later than this fraction of the period counts as late
 LATE_FRACTION = 0.25
+#: how many late sends are listed one by one (the count is always complete)
+MAX_LATE_LISTED = 1000
 
 
 @dataclass
@@ -25,6 +27,8 @@ class OwnClock:
     send_late: int = 0
     worst_send_late_s: float = 0.0
     max_step_s: float = 0.0
+    #: the late sends one by one: (due, late) [s], ``due`` on ``time.perf_counter``'s clock
+    late_sends: list[tuple[float, float]] = field(default_factory=list)
 
     def sent(self, due: float, now: float, step_s: float = 0.0) -> None:
         """A send due at ``due`` went out at ``now`` (perf_counter), after ``step_s`` of this
@@ -34,6 +38,8 @@ class OwnClock:
         if late > LATE_FRACTION * self.period_s:
             self.send_late += 1
             self.worst_send_late_s = max(self.worst_send_late_s, late)
+            if len(self.late_sends) < MAX_LATE_LISTED:
+                self.late_sends.append((due, late))
 
     def cycle(self, backend: Any) -> float:
         """Step ``backend`` one cycle of physics, timed; the seconds it took."""
@@ -45,4 +51,4 @@ class OwnClock:
 
     def report(self) -> dict[str, Any]:
         return {"send_late": self.send_late, "worst_send_late_s": self.worst_send_late_s,
-                "max_step_s": self.max_step_s}
+                "max_step_s": self.max_step_s, "late_sends": self.late_sends}
