@@ -79,7 +79,11 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
     # over two periods must be explained by the controller's late sends in it or the time the
     # host took from the vCPUs then, and the loop's own work must stay within a period.
     assert len(loop["late_gaps"]) == loop["late_cycles"], loop  # every late gap is listed
-    assert not unexplained, (unexplained, loop, peer)
+    assert not unexplained, (
+        f"{len(unexplained)} late gap(s) neither the controller nor the host explains: {unexplained}; "
+        f"longest GC pause {1e3 * loop['gc_max_s']:.1f} ms ({loop['gc_collections']} collections), "
+        f"own work max {1e3 * loop['max_work_s']:.1f} ms (in {loop['worst_work_phase']}), controller "
+        f"late sends {peer.get('late_sends', [])[:10]}, host stolen {stolen} s")
     assert loop["max_work_s"] < loop["period_s"], loop
     if link == "kuka-rsi":
         assert not peer["broke_off"] and peer["late"] < 100, peer
