@@ -148,7 +148,8 @@ def test_warm_up_loads_every_kernel_an_episode_uses_in_a_fresh_process():
 
     profile = (Path(pt.__file__).parent / "geometry" / "profile.py").read_text()
     entry = sorted(set(re.findall(r"K\.(\w+_many\w*)\(", profile)))
-    assert entry == ["chamfer_depth_many", "exact_depth_many", "exact_depth_many_tilts", "paper_depth_many"]
+    assert entry == ["chamfer_depth_many", "exact_depth_many", "exact_depth_many_tilts", "paper_depth_many",
+                     "peg_chamfer_depth_many"]
     code = f"""
 import pegtube.geometry._kernels as K, pegtube.filters as F
 from pegtube.control.warmup import prepare_process

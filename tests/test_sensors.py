@@ -99,6 +99,24 @@ def test_each_fault_is_a_clear_stop_never_a_wrong_force(box, backend, fault, nee
                 time.sleep(0.002)
 
 
+@pytest.mark.parametrize("backend", ["pynetft", "pegtube"])
+def test_a_box_streaming_at_another_rate_than_configured_is_refused_at_connect(backend):
+    """A box at 500 samples/s with rate_hz = 1000: the low-pass would be wrong. Every window of
+    the rate check sees it (a lone slow window is a held-up host, measured again), and the refusal
+    names the rates and the setting."""
+    kw = {} if backend == "pynetft" else {"counts_per_force": 1e6, "counts_per_torque": 1000.0,
+                                          "torque_unit": "N-mm"}
+    em = RdtSensorEmulator(lambda t: LOAD, rate_hz=500, noise_n=0.0, torque_unit=4,
+                           counts_per_torque=1000.0).start()
+    try:
+        with pytest.raises(SensorError, match=r"streams \d+ / \d+ / \d+ samples/s \(over 3 windows "
+                                              r"of 0.2 s\), configured rate_hz = 1000"):
+            with open_sensor(ati(em, backend=backend, rate_hz=1000.0, **kw)):
+                pass
+    finally:
+        em.stop()
+
+
 def test_a_second_client_taking_the_stream_stops_the_first(box):
     with open_sensor(ati(box)) as first:
         first.read()

@@ -270,3 +270,26 @@ def test_ideal_cell_on_a_chamfered_tube_matches_the_exact_chamfered_geometry():
     sharp = pt.depth_at(PEG, TUBE, 7.5, off, a)[0]
     assert d.min() < sharp.min() - 0.1
     assert res.success and res.extra["truly_inserted"], res.outcome
+
+
+def test_ideal_cell_with_a_chamfered_peg_matches_the_exact_chamfered_geometry():
+    """A peg with a 0.5 mm x 45 deg chamfer (a 256-facet mesh below a cylinder): the simulated
+    profile against the exact kernel at the measured pose of each sample, <= 5 um RMS as for the
+    sharp peg. Near the axis the chamfer's cone is what rests on the inner edge for part of the
+    turn, and the peg sinks deeper toward the hole than a sharp one would; it inserts."""
+    peg = pt.Peg(9.42, chamfer_mm=0.5)
+    off = (-1.0, 0.5)
+    res = run_episode(peg, TUBE, off, seed=0, cell=CellConfig(friction=0.3).ideal())
+    a = np.asarray(res.profile["alpha_deg"])
+    d = np.asarray(res.profile["depth_mm"])
+    t_all = np.round(np.asarray(res.trace["time_s"]), 6)
+    idx = np.searchsorted(t_all, np.round(np.asarray(res.profile["time_s"]), 6))
+    xy = np.stack([np.asarray(res.trace["x_mm"])[idx], np.asarray(res.trace["y_mm"])[idx]], -1)
+    exact, code = pt.depth_at(peg, TUBE, 7.5, xy, a)
+    err = d - exact
+    assert np.sqrt(np.mean(err**2)) < 0.005 and np.max(np.abs(err)) < 0.012, (np.sqrt(np.mean(err**2)),
+                                                                            np.abs(err).max())
+    assert (code == pt.ContactState.PEG_CHAMFER_EDGE).mean() > 0.05
+    sharp = pt.depth_at(PEG, TUBE, 7.5, xy, a)[0]
+    assert d.min() < sharp.min() - 0.1
+    assert res.success and res.extra["truly_inserted"], res.outcome

@@ -14,6 +14,7 @@ import numpy as np
 from pegtube.control.config import GAUSSIAN_99_RADIUS, InsertionConfig
 from pegtube.control.strategies import STRATEGIES, make_strategy
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
+from pegtube.geometry.parts import MAX_PEG_CHAMFER_DEG
 from pegtube.sim.faults import FAULT_CLASSES
 
 #: InsertionConfig fields a campaign sets from its own keys (not allowed in ``search``)
@@ -57,6 +58,8 @@ class CampaignSpec:
         tube_height_mm: tube height H.
         chamfer_mm, chamfer_angle_deg: a chamfer on the inner edge (radial width, angle from
             the face); 0: a sharp edge.
+        peg_chamfer_mm, peg_chamfer_angle_deg: a chamfer on the peg's bottom edge (radial width,
+            angle from the cap face); 0: a sharp edge.
         tilt_deg: search tilt (range allowed).
         offset_frac: start offset distance as a fraction of r, drawn in this range (random
             direction).
@@ -107,6 +110,8 @@ class CampaignSpec:
     tube_height_mm: float = 40.0
     chamfer_mm: float = 0.0
     chamfer_angle_deg: float = 45.0
+    peg_chamfer_mm: float = 0.0
+    peg_chamfer_angle_deg: float = 45.0
     tilt_deg: float | tuple[float, float] = (7.5, 7.5)
     offset_frac: float | tuple[float, float] = (0.0, 1.2)
     offset_sigma_mm: float = 0.0
@@ -175,6 +180,10 @@ class CampaignSpec:
         check_number("chamfer_mm", self.chamfer_mm, lo=0.0, hi=5.0 if self.plate else self.wall_mm,
                      hi_open=not self.plate)
         check_number("chamfer_angle_deg", self.chamfer_angle_deg, lo=0.0, lo_open=True, hi=45.0)
+        check_number("peg_chamfer_mm", self.peg_chamfer_mm, lo=0.0,
+                     hi=0.5 * self.range_of("peg_radius_mm")[0])
+        check_number("peg_chamfer_angle_deg", self.peg_chamfer_angle_deg, lo=0.0, lo_open=True,
+                     hi=MAX_PEG_CHAMFER_DEG)
         check_number("friction", self.friction, lo=0.0, hi=2.0)
         check_number("grasp_tilt_deg", self.grasp_tilt_deg, lo=0.0, hi=5.0)
         check_number("grasp_offset_mm", self.grasp_offset_mm, lo=0.0, hi=2.0)
@@ -322,6 +331,9 @@ def make_trials(spec: CampaignSpec) -> list[TrialSpec]:
                     extra["start_sigma_mm"] = spec.offset_sigma_mm
                 if spec.chamfer_mm > 0:
                     extra.update(chamfer_mm=spec.chamfer_mm, chamfer_angle_deg=spec.chamfer_angle_deg)
+                if spec.peg_chamfer_mm > 0:
+                    extra.update(peg_chamfer_mm=spec.peg_chamfer_mm,
+                                 peg_chamfer_angle_deg=spec.peg_chamfer_angle_deg)
                 if spec.search:
                     extra["search"] = dict(spec.search)
                 if s in spec.strategy_options:

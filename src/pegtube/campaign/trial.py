@@ -42,7 +42,8 @@ def strategy_for(t: TrialSpec) -> Any:
 
 def parts(t: TrialSpec) -> tuple[Peg, Tube]:
     """The trial's peg and tube."""
-    return Peg(t.peg_radius_mm), Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm,
+    peg = Peg(t.peg_radius_mm, t.extra.get("peg_chamfer_mm", 0.0), t.extra.get("peg_chamfer_angle_deg", 45.0))
+    return peg, Tube(t.inner_radius_mm, t.outer_radius_mm, t.tube_height_mm,
                                       chamfer_mm=t.extra.get("chamfer_mm", 0.0),
                                       chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
 

@@ -90,6 +90,10 @@ def add_parts(p: argparse.ArgumentParser, tilt: bool = True, required: bool = Tr
     default to None, absent: the cell file's flags, whose defaults are the cell file's)."""
     g = p.add_argument_group("peg and tube [mm]")
     g.add_argument("--peg-radius", type=finite, required=required, metavar="MM", help="peg radius r")
+    g.add_argument("--peg-chamfer", type=finite, default=0.0 if defaults else None, metavar="MM",
+                   help="radial width of a chamfer on the peg's bottom edge (0: a sharp edge)")
+    g.add_argument("--peg-chamfer-angle", type=finite, default=45.0 if defaults else None, metavar="DEG",
+                   help="the peg chamfer's angle from the cap face, 0 < angle <= 60")
     g.add_argument("--inner-radius", type=finite, required=required, metavar="MM",
                    help="tube inner radius R1")
     outer = g.add_mutually_exclusive_group(required=required)
@@ -133,7 +137,8 @@ def parts(args: argparse.Namespace) -> tuple[Any, Any]:
 
     for hint in unit_hints(args):
         sys.stderr.write(f"pegtube: warning: {hint}\n")
-    return Peg(radius_mm=args.peg_radius), Tube(
+    return Peg(radius_mm=args.peg_radius, chamfer_mm=args.peg_chamfer,
+               chamfer_angle_deg=args.peg_chamfer_angle), Tube(
         inner_radius_mm=args.inner_radius, outer_radius_mm=None if args.plate else args.outer_radius,
         height_mm=args.tube_height, chamfer_mm=args.chamfer, chamfer_angle_deg=args.chamfer_angle)
 

@@ -46,6 +46,10 @@ def register(sub: Any) -> None:
                     help="radial width of a chamfer on the inner edge (default 0: a sharp edge)")
     cp.add_argument("--chamfer-angle", type=finite, metavar="DEG",
                     help="the chamfer's angle from the face, 0 < angle <= 45 (default 45)")
+    cp.add_argument("--peg-chamfer", type=finite, metavar="MM",
+                    help="radial width of a chamfer on the peg's bottom edge (default 0: a sharp edge)")
+    cp.add_argument("--peg-chamfer-angle", type=finite, metavar="DEG",
+                    help="the peg chamfer's angle from the cap face, 0 < angle <= 60 (default 45)")
     cp.add_argument("--tilt", type=finite, nargs="+", metavar="DEG", help="value or LOW HIGH (default 7.5)")
     cp.add_argument("--offset-frac", type=finite, nargs="+", metavar="F",
                     help="start offset / peg radius: value or LOW HIGH (default 0 1.2)")
@@ -117,6 +121,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             "peg_radius_mm": args.peg_radius, "clearance_mm": args.clearance, "wall_mm": args.wall,
             "tilt_deg": args.tilt, "offset_frac": args.offset_frac, "offset_sigma_mm": args.offset_sigma,
             "chamfer_mm": args.chamfer, "chamfer_angle_deg": args.chamfer_angle,
+            "peg_chamfer_mm": args.peg_chamfer, "peg_chamfer_angle_deg": args.peg_chamfer_angle,
             "friction": args.friction, "grasp_tilt_deg": args.grasp_tilt,
             "grasp_offset_mm": args.grasp_offset, "calibrate_grasp": args.calibrate_grasp or None,
             "method": args.method, "force_noise_n": args.force_noise, "repeatability_mm": args.repeatability,

@@ -43,7 +43,8 @@ LINK_FLAGS: dict[str, dict[str, str]] = {
     "timeout": {"kuka-rsi": "timeout_s", "ur-rtde": "timeout_s", "ros2": "timeout_s"},
 }
 #: part flag -> its ``[parts]`` key
-PARTS_FLAGS = {"peg_radius": "peg_radius_mm", "inner_radius": "inner_radius_mm",
+PARTS_FLAGS = {"peg_radius": "peg_radius_mm", "peg_chamfer": "peg_chamfer_mm",
+               "peg_chamfer_angle": "peg_chamfer_angle_deg", "inner_radius": "inner_radius_mm",
                "outer_radius": "outer_radius_mm", "plate": "plate", "tube_height": "tube_height_mm",
                "chamfer": "chamfer_mm", "chamfer_angle": "chamfer_angle_deg"}
 #: procedure flag -> its ``[search]`` key
@@ -91,8 +92,8 @@ def _default_texts() -> dict[str, Callable[[], str]]:
         return text
 
     out = {dest: link(dest) for dest in LINK_FLAGS if dest not in ("host", "controller_host")}
-    out.update({d: of("parts", k) for d, k in PARTS_FLAGS.items() if d in ("tube_height", "chamfer",
-                                                                           "chamfer_angle")})
+    out.update({d: of("parts", k) for d, k in PARTS_FLAGS.items()
+                if d in ("tube_height", "chamfer", "chamfer_angle", "peg_chamfer", "peg_chamfer_angle")})
     out.update({"strategy": of("search", "strategy"), "method": of("insertion", "method")})
     out.update({d: of("ft", k) for d, k in FT_FLAGS.items() if not d.startswith("ft_counts")})
 

@@ -71,6 +71,9 @@ def warm_kernels() -> float:
     for tube in tubes:
         depth_at(peg, tube, 7.5, np.zeros((4, 2)), 0.0)
         depth_profile(peg, tube, 7.5, (-3.0, 1.0), step_deg=30.0)
+    chamfered = Peg(9.42, chamfer_mm=0.5)  # a chamfered peg's kernel, on either tube
+    for tube in (tubes[0], tubes[2]):
+        depth_at(chamfered, tube, 7.5, np.zeros((4, 2)), 0.0)
     depth_profile(peg, tubes[0], 7.5, (-3.0, 1.0), step_deg=30.0, model="paper")
     tube = tubes[0]
     s = synthetic_profile(peg, tube, 7.5, (-3.0, -2.0), rng)

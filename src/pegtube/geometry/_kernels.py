@@ -302,6 +302,14 @@ def _min_side_outer(lo: float, hi: float, cs: float, ct: float, r: float, a: flo
 def exact_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float,
                 r2: float, height: float) -> tuple:
     """Exact first-contact height (mm) of the bottom-cap centre and the contact state code."""
+    return lowered(cx, cy, alpha, theta, r, r1, r2, height, True)
+
+
+@njit(cache=True)
+def lowered(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float, r2: float,
+            height: float, side: bool) -> tuple:
+    """:func:`exact_depth` of the peg (``side``: with its curved side) or of its bottom disc alone
+    (a disc of radius r: the rim and the cap, which is what one slice of a chamfer is)."""
     ca = math.cos(alpha)
     sa = math.sin(alpha)
     cs = cx * ca + cy * sa
@@ -347,7 +355,9 @@ def exact_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1: 
     # cheap lower bounds first: S >= S_min (inner) or S <= R2 (outer), cos(phi) <= 1; the side
     # is searched only when it could beat the rim and cap candidates
     g = math.inf
-    if inside:
+    if not side:
+        pass
+    elif inside:
         ymax = max(abs(ct + r * math.sin(lo)), abs(ct + r * math.sin(hi)))
         smin = math.sqrt(rr * rr - ymax * ymax) if ymax < rr else 0.0
         if (cth * (smin - cs) - r) / sth < best:
@@ -489,6 +499,13 @@ def _rim_on_cone(phi: float, cs: float, ct: float, a: float, r: float, rsth: flo
 @njit(cache=True)
 def chamfer_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float,
                   r2: float, height: float, width: float, tanb: float) -> tuple:
+    """:func:`chamfered_lowered` of the whole peg."""
+    return chamfered_lowered(cx, cy, alpha, theta, r, r1, r2, height, width, tanb, True)
+
+
+@njit(cache=True)
+def chamfered_lowered(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float,
+                      r2: float, height: float, width: float, tanb: float, side: bool) -> tuple:
     """Exact first contact on a tube whose inner edge has a chamfer (a cone from R1 at depth
     ``width`` x ``tanb`` up to the face at R1 + ``width``).
 
@@ -499,10 +516,11 @@ def chamfer_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1
     region the height above the cone is convex (cone convex, cap plane linear) and on the side
     region it falls monotonically away from the rim (the side rises at cot(tilt) > tan(beta)),
     so neither has an interior maximum. The rim-on-cone maximum is bracketed on 512 rim samples
-    and refined by golden-section search to 1e-12 rad.
+    and refined by golden-section search to 1e-12 rad. ``side`` False: the bottom disc alone
+    (see :func:`lowered`).
     """
     r_top = r1 + width
-    depth, code = exact_depth(cx, cy, alpha, theta, r, r_top, r2, height)
+    depth, code = lowered(cx, cy, alpha, theta, r, r_top, r2, height, side)
     if code == FACE or code == CAP_FACE:
         return depth, code  # nothing on the chamfer (below the face) can be higher
     sth = math.sin(theta)
@@ -521,7 +539,7 @@ def chamfer_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1
     ct = -cx * sa + cy * ca
     a = r * math.cos(theta)
     if (cs + a) ** 2 + ct * ct < r1 * r1:
-        d_edge, c_edge = exact_depth(cx, cy, alpha, theta, r, r1, math.inf, height)
+        d_edge, c_edge = lowered(cx, cy, alpha, theta, r, r1, math.inf, height, side)
         if c_edge != TABLE and d_edge - drop > depth:
             depth, code = d_edge - drop, CHAMFER_EDGE
     # the rim on the cone
@@ -564,3 +582,150 @@ def chamfer_depth_many(cx: np.ndarray, cy: np.ndarray, alpha: np.ndarray, theta:
         d, c = chamfer_depth(cx[i], cy[i], alpha[i], theta[i], r, r1, r2, height, width, tanb)
         depth[i] = d
         code[i] = c
+
+
+PEG_CHAMFER = 12  # the peg's chamfer (the cone between its cap and its side) on an edge of the tube
+_N_BAND = 16  # slices of the peg's chamfer sampled before the highest one is refined
+
+
+@njit(cache=True)
+def _body(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float, r2: float,
+          height: float, tw: float, ttan: float, side: bool) -> tuple:
+    """The first contact of a chamferless peg (``side``) or of a disc, on a tube chamfered or not."""
+    if tw > 0.0:
+        return chamfered_lowered(cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, side)
+    return lowered(cx, cy, alpha, theta, r, r1, r2, height, side)
+
+
+@njit(cache=True, inline="always")
+def _slice(lam: float, cx: float, cy: float, alpha: float, theta: float, r: float, r1: float,
+           r2: float, height: float, tw: float, ttan: float, pw: float, ph: float) -> tuple:
+    """Cap-centre height at which slice ``lam`` of the peg's chamfer (0: the cap, 1: its top
+    circle) first touches, and the contact code."""
+    up = lam * ph  # the slice's height above the cap, along the axis
+    sth = math.sin(theta)
+    d, code = _body(cx + up * sth * math.cos(alpha), cy + up * sth * math.sin(alpha), alpha, theta,
+                    r - pw + lam * pw, r1, r2, height, tw, ttan, False)
+    return d - up * math.cos(theta), code
+
+
+@njit(cache=True)
+def _reach(miss: float, hit: float, cx: float, cy: float, alpha: float, theta: float, r: float,
+           r1: float, r2: float, height: float, tw: float, ttan: float, pw: float, ph: float) -> float:
+    """Between a slice that misses the tube and one that touches it, the slice that just touches
+    (bisection to 1e-14 in lam): the touching end of the last bracket."""
+    for _ in range(60):
+        if abs(hit - miss) < 1e-14:
+            break
+        mid = 0.5 * (miss + hit)
+        if _slice(mid, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[1] == TABLE:
+            miss = mid
+        else:
+            hit = mid
+    return hit
+
+
+@njit(cache=True)
+def _golden_slice(lo: float, hi: float, cx: float, cy: float, alpha: float, theta: float, r: float,
+                  r1: float, r2: float, height: float, tw: float, ttan: float, pw: float,
+                  ph: float) -> float:
+    """The highest slice contact in [lo, hi] (golden-section search to 1e-12, ends included)."""
+    best = max(_slice(lo, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[0],
+               _slice(hi, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[0])
+    x1 = lo + _GOLD * (hi - lo)
+    x2 = hi - _GOLD * (hi - lo)
+    f1 = _slice(x1, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[0]
+    f2 = _slice(x2, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[0]
+    while hi - lo > 1e-12:
+        if f1 >= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = lo + _GOLD * (hi - lo)
+            f1 = _slice(x1, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[0]
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = hi - _GOLD * (hi - lo)
+            f2 = _slice(x2, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)[0]
+    return max(best, f1, f2)
+
+
+@njit(cache=True)
+def peg_chamfer_depth(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float,
+                      r2: float, height: float, tw: float, ttan: float, pw: float,
+                      ptan: float) -> tuple:
+    """Exact first contact of a peg whose bottom edge has a chamfer: a cone of radial width
+    ``pw`` rising at ``atan(ptan)`` from the cap (radius r - pw) to the side (radius r), on a tube
+    with a chamfer of width ``tw`` (0: none) at ``atan(ttan)``.
+
+    The peg is the union of the cylinder above the chamfer (a chamferless peg of radius r whose
+    cap is the chamfer's top circle, ``pw`` x ``ptan`` up the axis) and the chamfer, which is the
+    union of its horizontal slices: discs of radius r - pw + lam pw, lam pw ptan up the axis,
+    0 <= lam <= 1. The first contact of a union is the highest of its parts': the cylinder's by
+    :func:`lowered` and each slice's by the same analysis without the side (rim crossings, the
+    cap on an edge, the face, the table). The highest slice is bracketed on 17 samples of lam and
+    refined by golden-section search to 1e-12 around each sampled local maximum; a slice that
+    misses the tube (a jump to the table) is cut off by bisection first. When the cap's
+    lowest rim point rests on the face and the tilt is below the chamfer's angle (the cone
+    rises away from the rim), nothing else can be higher and the rest is skipped; so is the
+    chamfer when the same peg without it (which contains it) touches no higher than the parts
+    found so far.
+    """
+    ph = pw * ptan
+    sth = math.sin(theta)
+    cth = math.cos(theta)
+    best, state = _slice(0.0, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)
+    if (state == FACE or state == CAP_FACE) and sth <= ptan * cth:
+        return best, state
+    d, code = _body(cx + ph * sth * math.cos(alpha), cy + ph * sth * math.sin(alpha), alpha, theta,
+                    r, r1, r2, height, tw, ttan, True)
+    if d - ph * cth > best + 1e-12:
+        best, state = d - ph * cth, code
+    # the peg lies inside the same peg without its chamfer: if that one touches no higher, no
+    # slice of the chamfer can
+    if _body(cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, True)[0] <= best + 1e-12:
+        return best, state
+    # the slices: sampled, then refined around each sampled local maximum. A slice that misses
+    # the tube falls to the table (a jump in lam, and a table contact is highest at an end of the
+    # chamfer, which the cap and the cylinder cover): such slices are left out, and where a
+    # neighbour misses, the slice that just reaches the tube is found by bisection first
+    vals = np.empty(_N_BAND + 1)
+    hits = np.empty(_N_BAND + 1, dtype=np.bool_)
+    for k in range(_N_BAND + 1):
+        v, c = _slice(k / _N_BAND, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)
+        vals[k], hits[k] = v, c != TABLE
+    for k in range(_N_BAND + 1):
+        if not hits[k]:
+            continue
+        left = vals[k - 1] if k > 0 and hits[k - 1] else -math.inf
+        right = vals[k + 1] if k < _N_BAND and hits[k + 1] else -math.inf
+        if vals[k] < left or vals[k] < right:
+            continue
+        lo = (k - 1) / _N_BAND if k > 0 else 0.0
+        hi = (k + 1) / _N_BAND if k < _N_BAND else 1.0
+        if k > 0 and not hits[k - 1]:
+            lo = _reach(lo, k / _N_BAND, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)
+        if k < _N_BAND and not hits[k + 1]:
+            hi = _reach(hi, k / _N_BAND, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph)
+        top = max(vals[k], _golden_slice(lo, hi, cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ph))
+        if top > best + 1e-12:
+            best, state = top, PEG_CHAMFER
+    return best, state
+
+
+@njit(cache=True)
+def peg_chamfer_depth_many(cx: np.ndarray, cy: np.ndarray, alpha: np.ndarray, theta: np.ndarray,
+                           r: float, r1: float, r2: float, height: float, tw: float, ttan: float,
+                           pw: float, ptan: float, depth: np.ndarray, code: np.ndarray) -> None:
+    """Loop of :func:`peg_chamfer_depth` over flat arrays (``theta``: one tilt per element)."""
+    for i in range(cx.shape[0]):
+        d, c = peg_chamfer_depth(cx[i], cy[i], alpha[i], theta[i], r, r1, r2, height, tw, ttan, pw, ptan)
+        depth[i] = d
+        code[i] = c
+
+
+@njit(cache=True)
+def depth_one(cx: float, cy: float, alpha: float, theta: float, r: float, r1: float, r2: float,
+              height: float, tw: float, ttan: float, pw: float, ptan: float) -> tuple:
+    """The exact first contact of any peg on any tube (chamfers of width 0: none)."""
+    if pw > 0.0:
+        return peg_chamfer_depth(cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, pw, ptan)
+    return _body(cx, cy, alpha, theta, r, r1, r2, height, tw, ttan, True)

@@ -7,19 +7,64 @@ from dataclasses import dataclass
 
 from pegtube.errors import PegtubeError, check_finite_positive, check_number
 
+#: the steepest chamfer a peg may have, from its cap face [deg]
+MAX_PEG_CHAMFER_DEG = 60.0
+
 
 @dataclass(frozen=True)
 class Peg:
-    """A solid cylindrical peg, chamferless. Only its radius matters: it is long.
+    """A solid cylindrical peg, long, with or without a chamfer on its bottom edge.
 
     Args:
         radius_mm: peg radius r in [mm], finite and > 0.
+        chamfer_mm: radial width c of a chamfer on the bottom edge in [mm] (0: a sharp edge).
+            The cap is then a disc of radius r - c, and a cone rises from its rim to the side,
+            which it meets c tan(``chamfer_angle_deg``) up the axis.
+        chamfer_angle_deg: the chamfer's angle from the cap face, 0 < angle <= 60 [deg]
+            (45: the usual 45 deg chamfer).
+
+    Raises:
+        PegtubeError: on a non-finite or non-positive radius, or a chamfer as wide as the peg.
     """
 
     radius_mm: float
+    chamfer_mm: float = 0.0
+    chamfer_angle_deg: float = 45.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radius_mm", check_finite_positive("radius_mm", self.radius_mm))
+        object.__setattr__(self, "chamfer_mm", check_number(
+            "peg chamfer_mm", self.chamfer_mm, lo=0.0, hi=self.radius_mm, hi_open=True))
+        object.__setattr__(self, "chamfer_angle_deg", check_number(
+            "peg chamfer_angle_deg", self.chamfer_angle_deg, lo=0.0, lo_open=True, hi=MAX_PEG_CHAMFER_DEG))
+
+    @property
+    def cap_radius_mm(self) -> float:
+        """The bottom cap's radius [mm]: r minus the chamfer's width."""
+        return self.radius_mm - self.chamfer_mm
+
+    @property
+    def chamfer_height_mm(self) -> float:
+        """How far up the axis the chamfer meets the side [mm] (c tan(angle))."""
+        return self.chamfer_mm * math.tan(math.radians(self.chamfer_angle_deg))
+
+    def lowest_point_mm(self, tilt_rad: float) -> tuple[float, float]:
+        """Where the peg's lowest point is at a tilt, relative to the cap centre [mm]:
+        (how far out along the lean, how far below). On a flat face the cap centre rests that far
+        above it: r sin(tilt) for a sharp edge. With a chamfer it is on the cap's rim while the
+        tilt is below the chamfer's angle, else on the chamfer's top circle."""
+        st, ct = math.sin(tilt_rad), math.cos(tilt_rad)
+        if self.chamfer_mm == 0.0 or tilt_rad <= math.radians(self.chamfer_angle_deg):
+            rc = self.cap_radius_mm
+            return rc * ct, rc * st
+        up = self.chamfer_height_mm
+        return self.radius_mm * ct + up * st, self.radius_mm * st - up * ct
+
+    def describe(self) -> str:
+        """``"r=9.42 mm"`` or ``"r=9.42 mm, chamfer 0.5 mm x 45 deg"``: for titles and messages."""
+        ch = (f", chamfer {self.chamfer_mm:g} mm x {self.chamfer_angle_deg:g} deg"
+              if self.chamfer_mm > 0 else "")
+        return f"r={self.radius_mm:g} mm{ch}"
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,7 @@ class ContactState(IntEnum):
     UNDEFINED = K.UNDEFINED
     RIM_CHAMFER = K.CHAMFER_RIM
     CHAMFER_EDGE = K.CHAMFER_EDGE
+    PEG_CHAMFER_EDGE = K.PEG_CHAMFER
 
     @property
     def label(self) -> str:
@@ -197,6 +198,14 @@ def depth_flat(peg: Peg, tube: Tube, tilt_rad: float | NDArray[np.float64], cx_m
     depth = np.empty(cx_mm.size)
     code = np.empty(cx_mm.size, dtype=np.int8)
     r, r1, r2 = peg.radius_mm, tube.inner_radius_mm, tube.outer_bound_mm
+    if peg.chamfer_mm > 0 and model == "paper":
+        r = peg.cap_radius_mm  # the paper's model knows the rim only: the cap's (docs/geometry.md)
+    elif peg.chamfer_mm > 0:
+        theta = np.broadcast_to(np.asarray(tilt_rad, dtype=float), cx_mm.shape).astype(float)
+        K.peg_chamfer_depth_many(cx_mm, cy_mm, alpha_rad, theta, r, r1, r2, tube.height_mm, tube.chamfer_mm,
+                                 math.tan(math.radians(tube.chamfer_angle_deg)), peg.chamfer_mm,
+                                 math.tan(math.radians(peg.chamfer_angle_deg)), depth, code)
+        return depth, code
     if tube.chamfer_mm > 0:
         if model != "exact":
             raise PegtubeError("the paper's model has no chamfer; use model='exact' for a chamfered tube")

@@ -26,7 +26,8 @@ class SafeOffset:
             The paper's eq. (20) needs an outer rim: ``paper_mm`` is nan for a plate.
             A chamfer of width w moves the edge the rim must reach out to R1 + w (the capture
             range of a plate becomes R1 + w + r cos(tilt)); the paper's model has no chamfer, so
-            ``paper_mm`` is nan for a chamfered hole.
+            ``paper_mm`` is nan for a chamfered hole. The paper's model knows the peg's rim
+            only: for a chamfered peg it is the cap's rim, radius r minus the chamfer.
     """
 
     paper_mm: float
@@ -45,16 +46,13 @@ def paper_safe_offset_mm(r: float, r1: float, r2: float, theta: float) -> float:
     return pos[0] if pos else math.nan
 
 
-def _depth(d: float, a: float, theta: float, r: float, r1: float, r2: float, h: float, w: float,
-           tanb: float) -> float:
-    """Exact depth at offset (-d, 0) and rotation angle a, chamfered (w > 0) or not."""
-    if w > 0.0:
-        return float(K.chamfer_depth(-d, 0.0, a, theta, r, r1, r2, h, w, tanb)[0])
-    return float(K.exact_depth(-d, 0.0, a, theta, r, r1, r2, h)[0])
+def _depth(d: float, a: float, theta: float, g: tuple[float, ...]) -> float:
+    """Exact depth at offset (-d, 0) and rotation angle a; ``g``: the parts' numbers
+    (r, R1, R2, H, tube chamfer width and tan(angle), peg chamfer width and tan(angle))."""
+    return float(K.depth_one(-d, 0.0, a, theta, *g)[0])
 
 
-def _margin_mm(d: float, theta: float, r: float, r1: float, r2: float, h: float, w: float = 0.0,
-               tanb: float = 1.0) -> float:
+def _margin_mm(d: float, theta: float, g: tuple[float, ...]) -> float:
     """Depth of the outer-side minimum minus the hole-ward cusp depth, peg at offset (-d, 0).
 
     The hole then lies at alpha = 0, where the cusp is (mirror symmetry); the smooth minimum lies
@@ -62,13 +60,13 @@ def _margin_mm(d: float, theta: float, r: float, r1: float, r2: float, h: float,
     """
     from scipy.optimize import minimize_scalar
 
-    cusp = _depth(d, 0.0, theta, r, r1, r2, h, w, tanb)
+    cusp = _depth(d, 0.0, theta, g)
     grid = np.deg2rad(np.arange(90.0, 270.0 + 1e-9, 0.25))
-    vals = np.array([_depth(d, a, theta, r, r1, r2, h, w, tanb) for a in grid])
+    vals = np.array([_depth(d, a, theta, g) for a in grid])
     k = int(np.argmin(vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
     res = minimize_scalar(
-        lambda a: _depth(d, a, theta, r, r1, r2, h, w, tanb),
+        lambda a: _depth(d, a, theta, g),
         bounds=(lo, hi), method="bounded", options={"xatol": 1e-10},
     )
     return float(min(vals[k], res.fun)) - float(cusp)
@@ -85,19 +83,21 @@ def safe_offset(peg: Peg, tube: Tube, tilt_deg: float) -> SafeOffset:
     check_fit(peg, tube)
     theta = math.radians(check_tilt(tilt_deg))
     r, r1, r2, h = peg.radius_mm, tube.inner_radius_mm, tube.outer_bound_mm, tube.height_mm
-    w, tanb = tube.chamfer_mm, math.tan(math.radians(tube.chamfer_angle_deg))
+    w = tube.chamfer_mm
+    g = (r, r1, r2, h, w, math.tan(math.radians(tube.chamfer_angle_deg)), peg.chamfer_mm,
+         math.tan(math.radians(peg.chamfer_angle_deg)))
     if tube.is_plate:
         return SafeOffset(paper_mm=math.nan,
-                          exact_mm=r1 + w + r * math.cos(theta) if theta > 0.0 else math.nan)
-    paper = paper_safe_offset_mm(r, r1, r2, theta) if w == 0.0 else math.nan
+                          exact_mm=r1 + w + peg.lowest_point_mm(theta)[0] if theta > 0.0 else math.nan)
+    paper = paper_safe_offset_mm(peg.cap_radius_mm, r1, r2, theta) if w == 0.0 else math.nan
     exact = math.nan
     if theta > 0.0:
         ds = np.arange(0.05, r2 + r, 0.05)
-        prev = _margin_mm(ds[0], theta, r, r1, r2, h, w, tanb)
+        prev = _margin_mm(ds[0], theta, g)
         for d0, d1 in itertools.pairwise(ds):
-            cur = _margin_mm(d1, theta, r, r1, r2, h, w, tanb)
+            cur = _margin_mm(d1, theta, g)
             if prev > 0.0 >= cur:
-                exact = brentq(_margin_mm, d0, d1, args=(theta, r, r1, r2, h, w, tanb), xtol=1e-9)
+                exact = brentq(_margin_mm, d0, d1, args=(theta, g), xtol=1e-9)
                 break
             prev = cur
     return SafeOffset(paper_mm=paper, exact_mm=float(exact))

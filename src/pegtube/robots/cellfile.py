@@ -17,6 +17,7 @@ one-line errors that name the table and key::
     inner_radius_mm = 9.70
     outer_radius_mm = 12.65       # or plate = true: a hole in a plate (no outer rim)
     # chamfer_mm = 0.5            # a chamfer on the inner edge (radial width), chamfer_angle_deg = 45
+    # peg_chamfer_mm = 0.5        # one on the peg's bottom edge, peg_chamfer_angle_deg = 45
 
     [search]                      # the procedure: any InsertionConfig field, plus strategy and touch_off
     strategy = "depth"
@@ -81,7 +82,7 @@ class CellTables:
 class PartsTable:
     """The ``[parts]`` table: the peg and the tube, or a hole in a plate. Lengths mm, angles deg.
 
-    The defaults are :class:`pegtube.geometry.Tube`'s.
+    The defaults are :class:`pegtube.geometry.Peg`'s and :class:`pegtube.geometry.Tube`'s.
     """
 
     peg_radius_mm: float
@@ -91,6 +92,8 @@ class PartsTable:
     tube_height_mm: float = Tube.height_mm
     chamfer_mm: float = Tube.chamfer_mm
     chamfer_angle_deg: float = Tube.chamfer_angle_deg
+    peg_chamfer_mm: float = Peg.chamfer_mm
+    peg_chamfer_angle_deg: float = Peg.chamfer_angle_deg
 
     def __post_init__(self) -> None:
         plate = check_bool("plate", self.plate)
@@ -105,9 +108,9 @@ class PartsTable:
     def peg_and_tube(self) -> tuple[Peg, Tube]:
         """The parts (validated: a 100 m peg is a unit mistake, :func:`check_cell_parts`)."""
         outer = None if self.plate else self.outer_radius_mm
-        return Peg(self.peg_radius_mm), Tube(self.inner_radius_mm, outer, self.tube_height_mm,
-                                              chamfer_mm=self.chamfer_mm,
-                                              chamfer_angle_deg=self.chamfer_angle_deg)
+        peg = Peg(self.peg_radius_mm, self.peg_chamfer_mm, self.peg_chamfer_angle_deg)
+        return peg, Tube(self.inner_radius_mm, outer, self.tube_height_mm, chamfer_mm=self.chamfer_mm,
+                         chamfer_angle_deg=self.chamfer_angle_deg)
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,8 @@ from pegtube.sensors.rdt import (
 #: a sample at most this many sequence numbers behind the last is a reordered or repeated one
 #: (dropped); further behind, the box started counting from anew (a bias restarts the stream)
 REORDER_WINDOW = 64
+#: how many 0.2 s windows the rate check at connect measures before it refuses the box's rate
+RATE_WINDOWS = 3
 _FORCE_BY_NAME = {name: f for name, f in FORCE_UNITS.values()}
 _TORQUE_BY_NAME = {name: f for name, f in TORQUE_UNITS.values()}
 _TORQUE_BY_NAME.update({"Nm": 1.0, "Nmm": 0.001, "N-m": 1.0, "N-mm": 0.001})
@@ -276,17 +278,25 @@ class FtSensor:
         else:
             raise SensorError(f"no F/T samples from {self.cfg.host}:{self.cfg.port} within "
                               f"{self.cfg.start_timeout_s:g} s: is the box on, and the address right?")
-        t0 = time.monotonic()
-        with self._lock:
-            n0 = self._latest.n
-        time.sleep(0.2)
-        with self._lock:
-            n1 = self._latest.n
-        rate = (n1 - n0) / (time.monotonic() - t0)
-        self.stats.rate_measured_hz = rate
-        if self._lp is not None and abs(rate - self.cfg.rate_hz) > 0.25 * self.cfg.rate_hz:
-            raise SensorError(f"the F/T sensor streams {rate:.0f} samples/s, configured rate_hz = "
+        # the box's rate over 0.2 s; a window that disagrees is measured again, twice at most: a
+        # box streams at a steady rate, so a lone window off by a quarter is this host holding up
+        # the receiver (a hypervisor that took the CPU, seen at 23 % stolen time), not the box
+        rates = []
+        for _ in range(RATE_WINDOWS):
+            t0 = time.monotonic()
+            with self._lock:
+                n0 = self._latest.n
+            time.sleep(0.2)
+            with self._lock:
+                n1 = self._latest.n
+            rates.append((n1 - n0) / (time.monotonic() - t0))
+            if self._lp is None or abs(rates[-1] - self.cfg.rate_hz) <= 0.25 * self.cfg.rate_hz:
+                break
+        else:
+            raise SensorError(f"the F/T sensor streams {' / '.join(f'{r:.0f}' for r in rates)} samples/s "
+                              f"(over {RATE_WINDOWS} windows of 0.2 s), configured rate_hz = "
                               f"{self.cfg.rate_hz:g}: the low-pass would be wrong")
+        self.stats.rate_measured_hz = rates[-1]
 
     def _restarted(self) -> None:
         """The stream starts again (a bias re-sends the start request): the box may count its

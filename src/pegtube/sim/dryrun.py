@@ -119,7 +119,9 @@ def served_cell_toml(cell: CellFile) -> tuple[CellFile, str]:
     ft = replace(cell.ft, host="127.0.0.1", port=_free_port(socket.SOCK_DGRAM),
                  http_port=_free_port(socket.SOCK_STREAM))
     t = cell.tube
-    parts: dict[str, Any] = {"peg_radius_mm": cell.peg.radius_mm, "inner_radius_mm": t.inner_radius_mm,
+    parts: dict[str, Any] = {"peg_radius_mm": cell.peg.radius_mm, "peg_chamfer_mm": cell.peg.chamfer_mm,
+                             "peg_chamfer_angle_deg": cell.peg.chamfer_angle_deg,
+                             "inner_radius_mm": t.inner_radius_mm,
                              "tube_height_mm": t.height_mm, "chamfer_mm": t.chamfer_mm,
                              "chamfer_angle_deg": t.chamfer_angle_deg}
     if t.outer_radius_mm is None or math.isinf(t.outer_radius_mm):

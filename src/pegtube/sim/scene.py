@@ -14,7 +14,9 @@
   mass of an industrial arm.
 * A force/torque sensor on a site between the flange and the gripper body.
 * The gripper: optional lateral compliance (two spring slides) between the flange and the peg.
-* The peg: a cylinder primitive hanging below the gripper, its bottom cap at the pivot.
+* The peg: a cylinder primitive hanging below the gripper, its bottom cap at the pivot. A chamfer
+  on its bottom edge is a convex mesh (256 facets, vertices on the true circles) below a
+  cylinder that starts where the chamfer ends.
 
 Solver settings follow the measured notes: 1 ms steps, implicitfast, elliptic cones, Newton with
 tight tolerance, tight CCD, zero margin, stiff solref/solimp, exact diagonal (diagexact).
@@ -75,18 +77,53 @@ class SceneConfig:
     grasp_offset_mm: tuple[float, float] = (0.0, 0.0)
 
 
-def _peg_placement(c: SceneConfig, length_m: float) -> tuple[str, str]:
-    """The peg geom's ``pos`` and ``axisangle`` attributes in the gripper frame, and the site of
-    its true bottom-cap centre: a crooked grasp moves and turns the peg about its cap."""
+def _peg_placement(c: SceneConfig, along_m: float) -> tuple[str, str]:
+    """The ``pos`` and ``axisangle`` attributes, in the gripper frame, of a peg geom whose centre is
+    ``along_m`` up the peg's axis from its cap, and the site of its true bottom-cap centre: a
+    crooked grasp moves and turns the peg about its cap."""
     ox, oy = (m_from_mm(v) for v in c.grasp_offset_mm)
     t, a = math.radians(c.grasp_tilt_deg), math.radians(c.grasp_tilt_azimuth_deg)
     # the axis leans toward the azimuth: a turn by t about the horizontal axis Rz(a) e_y
-    centre = (ox + math.sin(t) * math.cos(a) * length_m / 2, oy + math.sin(t) * math.sin(a) * length_m / 2,
-              math.cos(t) * length_m / 2)
+    centre = (ox + math.sin(t) * math.cos(a) * along_m, oy + math.sin(t) * math.sin(a) * along_m,
+              math.cos(t) * along_m)
     turn = f' axisangle="{-math.sin(a):.12f} {math.cos(a):.12f} 0 {t:.12f}"' if t else ""
     pos = " ".join(f"{v:.12g}" if (ox, oy, t) != (0, 0, 0) else f"{v:g}" for v in centre)
     cap = f'<site name="cap" pos="{ox:.12g} {oy:.12g} 0"/>'
     return f'pos="{pos}"{turn}', cap
+
+
+#: flat facets of a chamfered peg's cone (vertices on the true circles: the peg stays within r)
+PEG_CHAMFER_FACETS = 256
+
+
+def _frustum_vertices(r_cap: float, r_top: float, height: float, n: int = PEG_CHAMFER_FACETS) -> str:
+    """Vertices of a peg's chamfer: n points on the cap's rim and n on the top circle, ``height``
+    above it, in the peg's frame (its convex hull is what MuJoCo collides)."""
+    pts = []
+    for rad, z in ((r_cap, 0.0), (r_top, height)):
+        for k in range(n):
+            a = 2.0 * math.pi * (k + 0.5) / n
+            pts.append(f"{rad * math.cos(a):.9f} {rad * math.sin(a):.9f} {z:.9f}")
+    return " ".join(pts)
+
+
+def _peg_geoms(peg: Peg, c: SceneConfig, friction: float) -> tuple[str, str, str]:
+    """The peg's geoms (a cylinder; above a chamfer's mesh if it has one), the mesh asset, and
+    the cap site."""
+    r, length = m_from_mm(peg.radius_mm), m_from_mm(c.peg_length_mm)
+    look = f'friction="{friction} 0 0" rgba="0.85 0.55 0.2 1"'
+    if peg.chamfer_mm == 0:
+        placement, cap = _peg_placement(c, length / 2)
+        return (f'<geom name="peg" type="cylinder" size="{r} {length / 2}" {placement} {look} mass="0.13"/>',
+                "", cap)
+    up = m_from_mm(peg.chamfer_height_mm)
+    body, cap = _peg_placement(c, up + (length - up) / 2)
+    at_cap, _ = _peg_placement(c, 0.0)
+    mesh = (f'<mesh name="peg_chamfer" vertex="{_frustum_vertices(m_from_mm(peg.cap_radius_mm), r, up)}" '
+            'inertia="convex"/>')
+    geoms = (f'<geom name="peg" type="cylinder" size="{r} {(length - up) / 2}" {body} {look} mass="0.13"/>'
+             f'<geom name="peg_chamfer" type="mesh" mesh="peg_chamfer" {at_cap} {look} mass="0.002"/>')
+    return geoms, mesh, cap
 
 
 _OPTION = """
@@ -131,7 +168,6 @@ def plate_radius_mm(peg: Peg) -> float:
 def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
     """The MJCF XML of the cell: tube frame = world frame (axis z, top face z = 0)."""
     c = cfg or SceneConfig()
-    r = m_from_mm(peg.radius_mm)
     r1, h = m_from_mm(tube.inner_radius_mm), m_from_mm(tube.height_mm)
     chamfer, chamfer_depth = m_from_mm(tube.chamfer_mm), m_from_mm(tube.chamfer_depth_mm)
     r2 = m_from_mm(plate_radius_mm(peg) if tube.outer_radius_mm is None else tube.outer_radius_mm)
@@ -163,7 +199,7 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
             f'<joint name="comp_y" type="slide" axis="0 1 0" stiffness="{k_lat}" damping="{0.2 * math.sqrt(k_lat * 0.2):.4f}"/>'
         )
     friction = max(c.friction, 0.0)
-    placement, cap_site = _peg_placement(c, length)
+    peg_geoms, peg_mesh, cap_site = _peg_geoms(peg, c, friction)
     return f"""<mujoco model="pegtube_cell">
   <compiler angle="radian" autolimits="true"/>
   {_OPTION}
@@ -171,7 +207,7 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
     <default class="tube"><geom friction="{friction} 0.0 0.0" rgba="0.72 0.74 0.78 1"/></default>
   </default>
   <asset>
-    {''.join(meshes)}
+    {''.join(meshes)}{peg_mesh}
     <texture name="grid" type="2d" builtin="checker" rgb1="0.22 0.24 0.27" rgb2="0.3 0.32 0.35" width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8"/>
   </asset>
@@ -206,8 +242,7 @@ def build_mjcf(peg: Peg, tube: Tube, cfg: SceneConfig | None = None) -> str:
                   {compliance}
                   <inertial pos="0 0 {length / 2}" mass="0.2" diaginertia="1e-4 1e-4 1e-5"/>
                   {cap_site}
-                  <geom name="peg" type="cylinder" size="{r} {length / 2}" {placement}
-                        friction="{friction} 0 0" rgba="0.85 0.55 0.2 1" mass="0.13"/>
+                  {peg_geoms}
                 </body>
               </body>
             </body>

@@ -22,6 +22,10 @@ PHASE = Phase.INSERT
 #: with ``prove_while_inserting`` the wall probes start once the peg is this far into the bore:
 #: its side is then inside the bore's wall, which the probes must meet
 PROVE_FROM_DEPTH_MM = 3.0
+#: a chamfered peg's push along its cone: the lateral admittance's speed per newton [mm/s/N] and
+#: its speed limit [mm/s] (docs/design-notes.md#chamfered-peg)
+CONE_COMPLY_MM_S_PER_N = 0.3
+CONE_COMPLY_MAX_MM_S = 5.0
 
 
 def insert(m: Episode) -> Motion[None]:
@@ -29,7 +33,11 @@ def insert(m: Episode) -> Motion[None]:
 
     The admittance along the axis moves at the insertion speed in free sliding and settles at
     ``insert_force_n`` against a resistance, so a jam cannot drive the force up; a force above the
-    jam force, or no progress for ``jam_time_s`` while pushing, is a jam. With
+    jam force, or no progress for ``jam_time_s`` while pushing, is a jam. A chamfered peg's force
+    drops as soon as its cap is over the bore, its side still the chamfer's width out: over the
+    chamfer's height (and half a millimetre) the peg also yields sideways to the push of its cone
+    on the edge, which points to the axis, by up to the chamfer's width and the clearance. A
+    compliant tool does that by itself; a stiff one would jam. With
     ``prove_while_inserting`` the proof's wall probes run during the push, from
     :data:`PROVE_FROM_DEPTH_MM` in on: across the axis, so the push goes on while they move; if
     the depth is reached first, the peg holds it until they are done.
@@ -58,9 +66,12 @@ def insert(m: Episode) -> Motion[None]:
     hist: deque[float] = deque(maxlen=window)
     start = np.array([p.x_mm, p.y_mm, p.z_mm])
     f_ax = 0.0
+    cone_mm = m.peg.chamfer_height_mm + 0.5 if m.peg.chamfer_mm > 0 else 0.0
+    max_yield = m.peg.chamfer_mm + m.tube.inner_radius_mm - m.peg.radius_mm
+    yielded = np.zeros(3)
     while True:
         s = min(s_target, s - adm.dz_mm(f_ax, c.period_s))
-        base = start - axis * s
+        base = start - axis * s + yielded
         x, y, z = base + lateral
         r = yield p.moved(x_mm=float(x), y_mm=float(y), z_mm=float(z), tilt_deg=st.tube_axis_deg[0],
                           azimuth_deg=st.tube_axis_deg[1])
@@ -71,6 +82,16 @@ def insert(m: Episode) -> Motion[None]:
             raise Abort(f"jammed during insertion at {s_meas:.3f} mm in (force along the axis "
                         f"{f_ax:.1f} N > {cfg.safety.jam_force_n:g} N)", FaultKind.JAM)
         hist.append(s_meas)
+        if s_meas < cone_mm:
+            f = np.asarray(r.guarded[:3], dtype=float)
+            push = (f - axis * (f @ axis)) * CONE_COMPLY_MM_S_PER_N
+            speed = float(np.linalg.norm(push))
+            if speed > CONE_COMPLY_MAX_MM_S:
+                push *= CONE_COMPLY_MAX_MM_S / speed
+            yielded += push * c.period_s
+            n = float(np.linalg.norm(yielded))
+            if n > max_yield:
+                yielded *= max_yield / n
         if (len(hist) == window and hist[-1] - hist[0] < 0.05
                 and f_ax > 0.5 * cfg.insert_force_n and s_meas < s_target - 0.05):
             raise Abort(f"jammed during insertion at {s_meas:.3f} mm in: no progress for "
