@@ -182,7 +182,7 @@ FLAGS_AND_FILES = {
     "ur-rtde": (
         ["--robot", "ur-rtde", "--host", "192.168.0.10", "--frequency", "500",
          "--vertical", "3.14159", "0", "0", "--peg-radius", "4.0", "--inner-radius", "4.1", "--plate",
-         "--tube-height", "23", "--chamfer", "0.3",
+         "--tube-height", "23", "--chamfer", "0.3", "--peg-chamfer", "0.4", "--peg-chamfer-angle", "30",
          "--chamfer-angle", "30", "--tilt", "5", "--touch-off", "--method", "fit"],
         """[robot]
         kind = "ur-rtde"
@@ -196,6 +196,8 @@ FLAGS_AND_FILES = {
         tube_height_mm = 23.0
         chamfer_mm = 0.3
         chamfer_angle_deg = 30.0
+        peg_chamfer_mm = 0.4
+        peg_chamfer_angle_deg = 30.0
         [search]
         tilt_deg = 5.0
         touch_off = true

@@ -30,8 +30,8 @@ PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 CFG = InsertionConfig(surface_z_mm=0.0)
 
 
-def episode(start=(0.0, 0.0, 3.0, 0.0, 0.0), cfg=CFG, tube=TUBE) -> Motions:
-    m = Motions(FakeRobot(PEG, tube, start[:3]), PEG, tube, cfg)
+def episode(start=(0.0, 0.0, 3.0, 0.0, 0.0), cfg=CFG, tube=TUBE, peg=PEG) -> Motions:
+    m = Motions(FakeRobot(peg, tube, start[:3]), peg, tube, cfg)
     m.start_episode()
     m.cycle.cmd = m.cycle.last = ToolPose(*start)
     return m
@@ -200,6 +200,36 @@ def test_the_insertion_stops_when_pushing_makes_no_progress():
     assert exc.value.kind is FaultKind.JAM and "no progress" in str(exc.value)
     stuck_at = 2.0 / CFG.insert_speed_mm_s / m.cycle.period_s
     assert len(cycles) <= stuck_at + 2 * CFG.jam_time_s / m.cycle.period_s + 5
+
+
+@pytest.mark.parametrize("peg", [pt.Peg(9.42, chamfer_mm=0.5), PEG], ids=["chamfered", "sharp"])
+def test_a_chamfered_peg_yields_to_its_cone_into_the_bore_and_a_sharp_one_does_not(peg):
+    """A stiff cell's scripted mouth of the bore: the peg 0.7 mm off the axis is held 0.3 mm down
+    while it is more than the clearance (0.28 mm) out, its cone pushing it toward the axis with
+    the insertion force, the push gone in the last 20 um (the cone's end on the edge). The
+    chamfered peg yields, creeps the rest, and goes in to the depth; a sharp peg's force drops only
+    inside the clearance, so it never yields: here it jams."""
+    m = episode(start=(0.7, 0.0, 0.0, 0.0, 0.0), peg=peg)
+    m.state.measured_surface_z_mm = 0.0
+    seen = []
+
+    def world(k, t):
+        d = math.hypot(t.x_mm, t.y_mm)
+        seen.append(d)
+        if d > 0.28 and t.z_mm < -0.3:
+            push = CFG.insert_force_n if d > 0.30 else 0.0
+            return reading(t.moved(z_mm=-0.3), fz=CFG.insert_force_n,
+                           lateral=(-push * t.x_mm / d, -push * t.y_mm / d))
+        return reading(t, fz=0.5)
+
+    if peg.chamfer_mm == 0:
+        with pytest.raises(Abort, match="no progress"):
+            drive(m, insert(m), world)
+        assert min(seen) == pytest.approx(0.7)
+        return
+    drive(m, insert(m), world)
+    assert m.cycle.last.z_mm == pytest.approx(-CFG.insert_depth_mm, abs=0.06)
+    assert 0.2 < seen[-1] <= 0.28  # in the bore, not pushed across it
 
 
 # --- the proof -----------------------------------------------------------------------------------------

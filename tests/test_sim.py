@@ -22,6 +22,16 @@ def _profile_error(res, offset):
     return d - exact
 
 
+def _profile_at_measured_pose(res):
+    """The profile's angles and depths, and the measured (x, y) of the cap at each sample."""
+    a = np.asarray(res.profile["alpha_deg"])
+    d = np.asarray(res.profile["depth_mm"])
+    t_all = np.round(np.asarray(res.trace["time_s"]), 6)
+    idx = np.searchsorted(t_all, np.round(np.asarray(res.profile["time_s"]), 6))
+    xy = np.stack([np.asarray(res.trace["x_mm"])[idx], np.asarray(res.trace["y_mm"])[idx]], -1)
+    return a, d, xy
+
+
 def test_ideal_cell_profile_matches_exact_geometry_with_friction():
     """Every imperfection off but friction 0.3: <= 5 um RMS (the issue's bar)."""
     res = run_episode(PEG, TUBE, FIG5, seed=0, cell=CellConfig(friction=0.3).ideal())
@@ -256,11 +266,7 @@ def test_ideal_cell_on_a_chamfered_tube_matches_the_exact_chamfered_geometry():
     tube = pt.Tube(9.70, 12.65, chamfer_mm=0.6)
     off = (-1.0, 0.5)  # the tilted rim rests on the cone for half the turn
     res = run_episode(PEG, tube, off, seed=0, cell=CellConfig(friction=0.3).ideal())
-    a = np.asarray(res.profile["alpha_deg"])
-    d = np.asarray(res.profile["depth_mm"])
-    t_all = np.round(np.asarray(res.trace["time_s"]), 6)
-    idx = np.searchsorted(t_all, np.round(np.asarray(res.profile["time_s"]), 6))
-    xy = np.stack([np.asarray(res.trace["x_mm"])[idx], np.asarray(res.trace["y_mm"])[idx]], -1)
+    a, d, xy = _profile_at_measured_pose(res)
     assert np.max(np.hypot(*(xy - off).T)) < 0.1
     exact, code = pt.depth_at(PEG, tube, 7.5, xy, a)
     err = d - exact
@@ -280,11 +286,7 @@ def test_ideal_cell_with_a_chamfered_peg_matches_the_exact_chamfered_geometry():
     peg = pt.Peg(9.42, chamfer_mm=0.5)
     off = (-1.0, 0.5)
     res = run_episode(peg, TUBE, off, seed=0, cell=CellConfig(friction=0.3).ideal())
-    a = np.asarray(res.profile["alpha_deg"])
-    d = np.asarray(res.profile["depth_mm"])
-    t_all = np.round(np.asarray(res.trace["time_s"]), 6)
-    idx = np.searchsorted(t_all, np.round(np.asarray(res.profile["time_s"]), 6))
-    xy = np.stack([np.asarray(res.trace["x_mm"])[idx], np.asarray(res.trace["y_mm"])[idx]], -1)
+    a, d, xy = _profile_at_measured_pose(res)
     exact, code = pt.depth_at(peg, TUBE, 7.5, xy, a)
     err = d - exact
     assert np.sqrt(np.mean(err**2)) < 0.005 and np.max(np.abs(err)) < 0.012, (np.sqrt(np.mean(err**2)),

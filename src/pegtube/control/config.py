@@ -36,10 +36,6 @@ def _pos(name: str, v: object) -> float:
     return check_number(name, v, lo=0.0, lo_open=True)
 
 
-def _nonneg(name: str, v: object) -> float:
-    return check_number(name, v, lo=0.0)
-
-
 #: every number of :class:`SafetyConfig`: (lowest, highest, integer, which way is tighter). The
 #: ranges refuse what protects nothing: a force limit above 200 N (the procedure pushes with
 #: 2-16 N; a wrist F/T of this class reads a few hundred N), a sensor sample older than 0.5 s,
@@ -327,16 +323,13 @@ class InsertionConfig:
         if self.surface_z_mm is not None:
             check_number("surface_z_mm", self.surface_z_mm, lo=-1e5, hi=1e5)
         for name in ("start_uncertainty_mm", "start_sigma_mm", "admittance_integral_time_s",
-                     "tool_stiffness_n_per_mm",
-                     "max_search_time_s"):
+                     "tool_stiffness_n_per_mm", "max_search_time_s"):
             if getattr(self, name) is not None:
                 _pos(name, getattr(self, name))
         check_choice("method", self.method, LOCATE_METHODS)
         check_choice("rotation_stop", self.rotation_stop, ROTATION_STOPS)
-        check_bool("use_offset", self.use_offset)
-        check_bool("fast_descent", self.fast_descent)
-        check_bool("prove_while_inserting", self.prove_while_inserting)
-        check_bool("align_to_tube", self.align_to_tube)
+        for name in ("use_offset", "fast_descent", "prove_while_inserting", "align_to_tube"):
+            check_bool(name, getattr(self, name))
         check_number("grasp_tolerance_mm", self.grasp_tolerance_mm, lo=0.0, hi=2.0)
         spot = self.grasp_calibration_xy_mm
         if spot is not None:

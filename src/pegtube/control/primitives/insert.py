@@ -26,6 +26,9 @@ PROVE_FROM_DEPTH_MM = 3.0
 #: its speed limit [mm/s] (docs/design-notes.md#chamfered-peg)
 CONE_COMPLY_MM_S_PER_N = 0.3
 CONE_COMPLY_MAX_MM_S = 5.0
+#: where the cone ends on the edge the push turns vertical a hair short of the bore: the peg then
+#: creeps on the way it yielded, at this speed [mm/s], while it presses without progress
+CONE_CREEP_MM_S = 1.0
 
 
 def insert(m: Episode) -> Motion[None]:
@@ -34,10 +37,13 @@ def insert(m: Episode) -> Motion[None]:
     The admittance along the axis moves at the insertion speed in free sliding and settles at
     ``insert_force_n`` against a resistance, so a jam cannot drive the force up; a force above the
     jam force, or no progress for ``jam_time_s`` while pushing, is a jam. A chamfered peg's force
-    drops as soon as its cap is over the bore, its side still the chamfer's width out: over the
-    chamfer's height (and half a millimetre) the peg also yields sideways to the push of its cone
-    on the edge, which points to the axis, by up to the chamfer's width and the clearance. A
-    compliant tool does that by itself; a stiff one would jam. With
+    drops as soon as its cap is over the bore, its side still the chamfer's width out: the peg
+    then also yields sideways to the push of its cone on the edge, which points to the axis, by up
+    to the chamfer's width and the clearance; over the chamfer's height (and half a millimetre) it
+    creeps on that way while it presses without progress (where the cone meets the side, the push
+    turns vertical a hair short of the bore); deeper, it keeps yielding to the bore's wall until
+    the wall probes begin. A compliant tool does that by itself; a stiff one would jam or drag
+    along the wall. With
     ``prove_while_inserting`` the proof's wall probes run during the push, from
     :data:`PROVE_FROM_DEPTH_MM` in on: across the axis, so the push goes on while they move; if
     the depth is reached first, the peg holds it until they are done.
@@ -66,7 +72,8 @@ def insert(m: Episode) -> Motion[None]:
     hist: deque[float] = deque(maxlen=window)
     start = np.array([p.x_mm, p.y_mm, p.z_mm])
     f_ax = 0.0
-    cone_mm = m.peg.chamfer_height_mm + 0.5 if m.peg.chamfer_mm > 0 else 0.0
+    yields = m.peg.chamfer_mm > 0
+    cone_mm = m.peg.chamfer_height_mm + 0.5
     max_yield = m.peg.chamfer_mm + m.tube.inner_radius_mm - m.peg.radius_mm
     yielded = np.zeros(3)
     while True:
@@ -82,12 +89,15 @@ def insert(m: Episode) -> Motion[None]:
             raise Abort(f"jammed during insertion at {s_meas:.3f} mm in (force along the axis "
                         f"{f_ax:.1f} N > {cfg.safety.jam_force_n:g} N)", FaultKind.JAM)
         hist.append(s_meas)
-        if s_meas < cone_mm:
+        if yields and probes is None:
             f = np.asarray(r.guarded[:3], dtype=float)
             push = (f - axis * (f @ axis)) * CONE_COMPLY_MM_S_PER_N
             speed = float(np.linalg.norm(push))
             if speed > CONE_COMPLY_MAX_MM_S:
                 push *= CONE_COMPLY_MAX_MM_S / speed
+            way = float(np.linalg.norm(yielded))
+            if s_meas < cone_mm and speed < CONE_CREEP_MM_S and way > 0 and f_ax > 0.5 * cfg.insert_force_n:
+                push = yielded * (CONE_CREEP_MM_S / way)
             yielded += push * c.period_s
             n = float(np.linalg.norm(yielded))
             if n > max_yield:

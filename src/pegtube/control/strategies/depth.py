@@ -81,9 +81,10 @@ class DepthStrategy(SearchStrategy):
         prof = m.rotate(stop)
         if m.state.entered_hole:
             return entered(m)
-        # no tube-tilt fit on a chamfer: the cone's sideways push is a height error the rigid
-        # model lacks, which a tilt fit takes for a tilt (docs/design-notes.md#chamfer-no-tilt-fit)
-        tilt_fit = self.fit_tube_tilt and m.tube.chamfer_mm == 0
+        # no tube-tilt fit on a chamfer, the hole's or the peg's: the cone's sideways push is a
+        # height error the rigid model lacks, which a tilt fit takes for a tilt
+        # (docs/design-notes.md#chamfer-no-tilt-fit)
+        tilt_fit = self.fit_tube_tilt and m.tube.chamfer_mm == 0 and m.peg.chamfer_mm == 0
         try:
             if stop is not None and stop.estimate is not None:
                 m.locate(None)
