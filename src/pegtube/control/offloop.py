@@ -38,7 +38,7 @@ from typing import Any
 from pegtube.control.realtime import feeds_the_loop
 
 #: how long :func:`prestart` waits for the worker to load its kernels by default [s] (an empty
-#: numba cache compiles them: 5-7 s on 2 cores)
+#: numba cache compiles them: about 11 s on 2 cores)
 READY_TIMEOUT_S = 60.0
 
 

@@ -8,7 +8,7 @@ watchdog time; a ROS 2 driver goes on publishing. So the loop measures itself on
 collector's pauses, and reports it (:class:`LoopStats`) in every episode result.
 
 What makes a Python loop late is mostly work done there for the first time (a numba kernel
-loaded or compiled: 0.3-0.7 s; 5-7 s with an empty cache) or work that is long by nature (a fit:
+loaded or compiled: 0.3-0.8 s; about 11 s with an empty cache) or work that is long by nature (a fit:
 30-100 ms). The first is done before the link connects by :func:`pegtube.control.warmup.prepare`;
 the second runs in a worker process while the loop holds (:mod:`pegtube.control.offloop`).
 """

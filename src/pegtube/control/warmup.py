@@ -1,7 +1,7 @@
 """Before the link connects: everything an episode will run is loaded and run once.
 
 The first call of a numba kernel in a process loads it from numba's cache (0.3-0.7 s on 2 cores)
-or, with an empty cache (the first run after an install), compiles it (5-7 s); the first contact
+or, with an empty cache (the first run after an install), compiles it (about 11 s); the first contact
 envelope of a pair of parts takes 0.7 s with it. Inside the control loop either would leave a
 robot on its own clock unanswered for tens to hundreds of cycles. :func:`prepare` does it first:
 
