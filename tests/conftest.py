@@ -3,6 +3,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from _pytest.runner import runtestprotocol
 
 # the brute-force reference lives beside the tests
 sys.path.insert(0, str(Path(__file__).parent))
@@ -39,3 +40,42 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.section("control loops against controllers on their own clock")
         for line in sorted(lines):
             terminalreporter.line(line)
+
+
+#: a test marked ``host_clock`` that failed while the hypervisor took at least this much of one
+#: vCPU [s] is run again, up to HOST_CLOCK_ATTEMPTS times (quiet runs here: under 0.15 s)
+HOST_DISTURBED_S = 1.0
+HOST_CLOCK_ATTEMPTS = 3
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Run a ``host_clock`` test again when it failed while the host took the CPU.
+
+    Its device emulator (an F/T box streaming at 1 kHz) is a thread of the test's process: when the
+    hypervisor deschedules the vCPU (steal: seen at 11-23 % of the CPU for minutes), the box goes
+    silent for tens of milliseconds and pegtube's check of the sample's age rightly stops, which a
+    real box with a CPU of its own would not cause. The stolen time is measured during each attempt
+    (``pegtube.sim.wallclock.StolenTime``); an attempt that fails with less than
+    HOST_DISTURBED_S stolen is reported at once, and no check of the test is changed.
+    """
+    if item.get_closest_marker("host_clock") is None:
+        return None
+    from pegtube.sim.wallclock import StolenTime
+
+    item.ihook.pytest_runtest_logstart(nodeid=item.nodeid, location=item.location)
+    for attempt in range(1, HOST_CLOCK_ATTEMPTS + 1):
+        with StolenTime() as host:
+            reports = runtestprotocol(item, nextitem=nextitem, log=False)
+        stolen = max(host.total_s(), default=0.0)
+        failed = any(r.failed for r in reports)
+        if not failed or stolen < HOST_DISTURBED_S or attempt == HOST_CLOCK_ATTEMPTS:
+            break
+        item._initrequest()  # fresh fixtures for the next attempt
+    for r in reports:
+        if attempt > 1 or (failed and stolen >= HOST_DISTURBED_S):
+            r.sections.append(("host clock", f"attempt {attempt}; the host took {stolen:.2f} s of a vCPU "
+                                             "during it"))
+        item.ihook.pytest_runtest_logreport(report=r)
+    item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
+    return True

@@ -23,7 +23,8 @@ from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
 # the box emulator is a thread of this process: at the priority a device with its own CPU has
 # one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
-pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime")]
+pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime"),
+              pytest.mark.host_clock]
 
 LOAD = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])
 

@@ -24,7 +24,8 @@ from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
 # the box emulator is a thread of this process: at the priority a device with its own CPU has
 # one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
-pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime")]
+pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime"),
+              pytest.mark.host_clock]
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 LOAD = np.array([1.5, -2.0, 3.25, 0.1, -0.2, 0.3])
