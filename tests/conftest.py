@@ -43,7 +43,8 @@ def pytest_terminal_summary(terminalreporter):
 
 
 #: a test marked ``host_clock`` that failed while the hypervisor took at least this much of one
-#: vCPU [s] is run again, up to HOST_CLOCK_ATTEMPTS times (quiet runs here: under 0.15 s)
+#: vCPU [s] is run again, up to HOST_CLOCK_ATTEMPTS times (quiet runs here: under 0.15 s; the
+#: contended stretches that failed: 3.1-24 s)
 HOST_DISTURBED_S = 1.0
 HOST_CLOCK_ATTEMPTS = 3
 
@@ -52,10 +53,11 @@ HOST_CLOCK_ATTEMPTS = 3
 def pytest_runtest_protocol(item, nextitem):
     """Run a ``host_clock`` test again when it failed while the host took the CPU.
 
-    Its device emulator (an F/T box streaming at 1 kHz) is a thread of the test's process: when the
-    hypervisor deschedules the vCPU (steal: seen at 11-23 % of the CPU for minutes), the box goes
-    silent for tens of milliseconds and pegtube's check of the sample's age rightly stops, which a
-    real box with a CPU of its own would not cause. The stolen time is measured during each attempt
+    Its device emulator (an F/T box streaming at 1 kHz, a thread of the test's process) or simulated
+    controller (a wall-clock peer) runs on this computer: when the hypervisor deschedules the vCPU
+    (steal: seen at 11-23 % of the CPU for minutes), the box goes silent for tens of milliseconds or
+    the controller stalls, and pegtube's checks rightly stop, which a device with a CPU of its own
+    would not cause. The stolen time is measured during each attempt
     (``pegtube.sim.wallclock.StolenTime``); an attempt that fails with less than
     HOST_DISTURBED_S stolen is reported at once, and no check of the test is changed.
     """

@@ -232,6 +232,26 @@ def test_a_chamfered_peg_yields_to_its_cone_into_the_bore_and_a_sharp_one_does_n
     assert 0.2 < seen[-1] <= 0.28  # in the bore, not pushed across it
 
 
+def test_a_frozen_lateral_reading_moves_a_chamfered_peg_no_further_than_the_chamfer_and_clearance():
+    """A sensor that repeats the same counts (a lateral 3 N that never changes, an integer count
+    times its scale) while the peg presses: the yield follows it, but never further than the
+    chamfer's width plus the clearance."""
+    peg = pt.Peg(9.42, chamfer_mm=0.5)
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0), peg=peg)
+    m.state.measured_surface_z_mm = 0.0
+    counts, per_n = 3_000_000, 1_000_000  # what an ATI box sends, and its counts per newton
+    far = []
+
+    def world(k, t):
+        far.append(math.hypot(t.x_mm, t.y_mm))
+        held = t.moved(z_mm=max(t.z_mm, -0.5 * k * m.cycle.period_s))  # pressing, sinking slowly
+        return reading(held, fz=2.0, lateral=(counts / per_n, 0.0))
+
+    drive(m, insert(m), world)
+    bound = peg.chamfer_mm + (TUBE.inner_radius_mm - peg.radius_mm)
+    assert max(far) == pytest.approx(bound, abs=1e-9)  # it yielded to the reading, up to the bound
+
+
 # --- the proof -----------------------------------------------------------------------------------------
 def test_no_wall_on_a_side_is_not_inserted():
     """Probes that never meet a wall (the peg beside the tube) end in 'not inserted', never proven."""

@@ -9,6 +9,7 @@ periods after the one before (unless the simulated controller itself sent that l
 controller may break off.
 """
 
+import itertools
 import os
 from pathlib import Path
 
@@ -38,23 +39,22 @@ ROBOT = {
 }
 
 
-#: a run the host disturbed: the hypervisor took at least this much of one vCPU during it [s]
-#: (a quiet run here: 0.0-0.12 s; the contended stretches that failed: 3.1-24 s)
-DISTURBED_STOLEN_S = 1.0
-#: how many times an episode is run when the host disturbed the run before
-ATTEMPTS = 3
+#: each run of a test takes the next ports (a run again after a disturbed one must not meet the
+#: last one's sockets)
+_RUNS = itertools.count()
 
 
 @pytest.mark.slow
+@pytest.mark.host_clock
 @pytest.mark.parametrize("link", list(ROBOT))
 def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(link, tmp_path,
                                                                                 record_property):
-    """The episode is judged by every check below. A run that fails while the hypervisor took
-    more than DISTURBED_STOLEN_S of a vCPU (the simulated controller then stalls with it: up to
-    0.94 s physics cycles seen, and the link's own tracking check stops the episode, rightly) is
-    run again, up to ATTEMPTS times, each attempt in the summary line; the checks are not
-    loosened, and a failure on an undisturbed run fails at once."""
+    """The episode is judged by every check below. The controller is simulated on this
+    computer: when the hypervisor takes a vCPU it stalls with it (up to 0.94 s physics cycles
+    seen, and the link's own tracking check stops the episode, rightly), so a failure while the
+    host took more than a second of a vCPU is run again (``host_clock``, tests/conftest.py)."""
     cell = tmp_path / "cell.toml"
+    cell.write_text(ROBOT[link].format(port=49500 + (os.getpid() + 7 * next(_RUNS)) % 400) + PARTS)
     env = {"ROS_DOMAIN_ID": str(100 + os.getpid() % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "ROS_LOG_DIR": str(tmp_path / "roslog")}
     # the KUKA link also with an empty numba cache: the first run after an install compiles.
@@ -62,22 +62,8 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
     # default (--rt-priority 50), against two CPU-bound processes on two cores
     # the UR link with an episode log: the loop's bound below holds with logging on (docs/logs.md)
     log = tmp_path / "episode.mcap"
-    for attempt in range(1, ATTEMPTS + 1):
-        log.unlink(missing_ok=True)
-        cell.write_text(ROBOT[link].format(port=49500 + (os.getpid() + 7 * attempt) % 400) + PARTS)
-        r = run_wallclock(cell, hogs=2, cold_cache=link == "kuka-rsi", env=env, workdir=Path(tmp_path),
-                          peer_rt_priority=50, insert_args=("--log", str(log)) if link == "ur-rtde" else ())
-        stolen = max(r["stolen"].total_s(), default=0.0)
-        try:
-            _judge(link, r, log, record_property, attempt)
-            return
-        except AssertionError as exc:
-            if stolen < DISTURBED_STOLEN_S or attempt == ATTEMPTS:
-                raise AssertionError(f"attempt {attempt} (the host took {stolen:.2f} s of a vCPU during it): "
-                                     f"{exc}") from exc
-
-
-def _judge(link, r, log, record_property, attempt):
+    r = run_wallclock(cell, hogs=2, cold_cache=link == "kuka-rsi", env=env, workdir=Path(tmp_path),
+                      peer_rt_priority=50, insert_args=("--log", str(log)) if link == "ur-rtde" else ())
     ins, peer = r["insert"], r["peer"]
     assert ins, r["stderr"]
     assert {"send_late", "worst_send_late_s", "max_step_s"} <= peer.keys(), peer
@@ -85,7 +71,7 @@ def _judge(link, r, log, record_property, attempt):
     periods = loop["max_gap_s"] / loop["period_s"]
     stolen = r["stolen"].total_s()
     unexplained = unexplained_gaps(r)
-    record_property("loop", f"{link} (attempt {attempt}): {loop['cycles']} commands of "
+    record_property("loop", f"{link}: {loop['cycles']} commands of "
                             f"{1e3 * loop['period_s']:.1f} ms, "
                             f"gap max {periods:.2f} periods (in {loop['worst_gap_phase']}), "
                             f"{loop['late_cycles']} over {LATE_PERIODS:g}, {len(unexplained)} of them "
