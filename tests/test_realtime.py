@@ -173,6 +173,7 @@ import os, threading
 from pegtube.control import offloop
 from pegtube.control.realtime import set_realtime_priority
 worker = offloop.worker()
+nice_before = os.getpriority(os.PRIO_PROCESS, worker._proc.pid)
 reader = next(t for t in threading.enumerate() if t.name == "pegtube-offloop")
 stop = threading.Event()
 other = threading.Thread(target=stop.wait)
@@ -181,19 +182,23 @@ said = set_realtime_priority(7)
 print(said)
 for tid in (reader.native_id, other.native_id):
     print(os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK, os.sched_getparam(tid).sched_priority)
-print(os.sched_getscheduler(worker._proc.pid))
+print(os.sched_getscheduler(worker._proc.pid), nice_before, os.getpriority(os.PRIO_PROCESS, worker._proc.pid))
 stop.set()
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     said, reader, other, worker = out.stdout.strip().splitlines()
     if "refused" in said:  # no privilege: nothing was lifted, nothing pretends to be
-        assert reader.split()[0] == str(os.SCHED_OTHER)
+        assert reader.split()[0] == str(os.SCHED_OTHER) and worker.split()[1:] == ["10", "10"]
         return
     assert said == "real-time priority 7 (SCHED_FIFO)"
     assert reader.split() == [str(os.SCHED_FIFO), "7"]
     assert other.split() == [str(os.SCHED_OTHER), "0"]  # not a feeder: left as it was
-    assert int(worker) & ~os.SCHED_RESET_ON_FORK == os.SCHED_OTHER  # the worker's numbers stay normal
+    policy, nice_before, nice_after = map(int, worker.split())
+    assert policy & ~os.SCHED_RESET_ON_FORK == os.SCHED_OTHER  # the worker's numbers stay normal
+    # beside a loop at normal priority the worker yields to it (nice 10); beside a real-time loop it
+    # cannot take the loop's CPU, and at nice 10 other work starved it (seconds for a 0.1 s fit)
+    assert (nice_before, nice_after) == (10, 0)
 
 
 def test_a_worker_that_died_is_replaced_off_the_loop_and_the_new_reader_follows_the_loop():
@@ -208,11 +213,12 @@ from pegtube.control import offloop
 from pegtube.control.realtime import set_realtime_priority
 w0 = offloop.worker()
 assert offloop.prestart()
-said = set_realtime_priority(7)
+said = set_realtime_priority(7, reset_on_fork=False)  # what it starts inherits SCHED_FIFO 7
 w0._proc.kill(); w0._proc.wait()
 print(offloop.submit(pow, 2, 10).result(timeout=60))
 w1 = offloop.worker()
-print(w1 is not w0, w1.alive)
+pid = w1._proc.pid
+print(w1 is not w0, w1.alive, os.sched_getscheduler(pid), os.getpriority(os.PRIO_PROCESS, pid))
 print(said)
 readers = [t for t in threading.enumerate() if t.name == "pegtube-offloop" and t.is_alive()]
 print(len(readers), os.sched_getscheduler(readers[0].native_id) & ~os.SCHED_RESET_ON_FORK)
@@ -223,10 +229,28 @@ print(offloop.prestart(), offloop.worker() is not w1, offloop.worker().alive)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     answer, replaced, said, readers, threaded, again = out.stdout.strip().splitlines()
-    assert answer == "1024" and replaced == "True True"
+    replaced, alive, policy1, nice1 = replaced.split()
+    assert answer == "1024" and (replaced, alive) == ("True", "True")
+    if "refused" not in said:  # the new worker at normal policy, at the weight of other work
+        assert (int(policy1) & ~os.SCHED_RESET_ON_FORK, int(nice1)) == (os.SCHED_OTHER, 0)
     assert threaded == "False"  # no job ran in a thread of this process
     assert again == "True True True"
     n, policy = readers.split()
     assert n == "1"  # the dead worker's reader has ended
     if "refused" not in said:
         assert int(policy) == os.SCHED_FIFO
+
+
+def test_a_worker_that_ends_under_a_job_says_how():
+    """The job's error names the worker's exit (a signal or a status), so that a log says whether
+    it was killed (an OOM kill, a crash in a kernel) or exited."""
+    from pegtube.control.offloop import Worker
+
+    w = Worker()
+    try:
+        assert w.ready.wait(120)
+        with pytest.raises(RuntimeError, match=r"^the worker process ended \(exit status 3\)$"):
+            w.submit(os._exit, 3).result(timeout=30)
+        assert not w.alive and w.how_it_ended() == " (exit status 3)"
+    finally:
+        w.close()

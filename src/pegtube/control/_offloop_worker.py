@@ -8,23 +8,15 @@ every kernel an episode can use, writes ``("ready", None)``, then reads pickled
 
 from __future__ import annotations
 
-import os
 import pickle
 import sys
 
-#: the worker's niceness: it must never take the CPU from the control loop (with two CPU-bound
-#: processes beside them on 2 cores, a fit at the loop's priority left it 38 ms without a command;
-#: at nice 10 the fit takes longer and the loop holds the robot meanwhile)
-WORKER_NICE = 10
-
 
 def main() -> int:
+    """Its scheduling is set by the process that started it
+    (:func:`pegtube.control.realtime.helps_the_loop`)."""
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # a stray print must not corrupt the result stream
-    try:
-        os.nice(WORKER_NICE)
-    except OSError:
-        pass
     from pegtube.control.warmup import warm_kernels
 
     warm_kernels()

@@ -35,7 +35,7 @@ from collections.abc import Callable
 from concurrent.futures import Future, InvalidStateError, ThreadPoolExecutor
 from typing import Any
 
-from pegtube.control.realtime import feeds_the_loop
+from pegtube.control.realtime import feeds_the_loop, forget_helper, helps_the_loop
 
 #: how long :func:`prestart` waits for the worker to load its kernels by default [s] (an empty
 #: numba cache compiles them: about 11 s on 2 cores)
@@ -49,6 +49,7 @@ class Worker:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
         self._proc = subprocess.Popen([sys.executable, "-m", "pegtube.control._offloop_worker"],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        helps_the_loop(self._proc.pid)
         self._pending: deque[Future[Any]] = deque()
         self._lock = threading.Lock()
         self.ready = threading.Event()
@@ -82,15 +83,25 @@ class Worker:
         except Exception:  # the worker exited (EOF) or the stream broke: fail what is pending
             with self._lock:
                 pending, self._pending = list(self._pending), deque()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self._proc.wait(timeout=1.0)
+            forget_helper(self._proc.pid)
             for fut in pending:
                 if not fut.done():
-                    fut.set_exception(RuntimeError("the worker process ended"))
+                    fut.set_exception(RuntimeError(f"the worker process ended{self.how_it_ended()}"))
+
+    def how_it_ended(self) -> str:
+        """`` (killed by signal 9)``, `` (exit status 1)``, or nothing while it runs."""
+        rc = self._proc.poll()
+        if rc is None:
+            return ""
+        return f" (killed by signal {-rc})" if rc < 0 else f" (exit status {rc})"
 
     def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Future[Any]:
         fut: Future[Any] = Future()
         with self._lock:
             if self._proc.poll() is not None:
-                fut.set_exception(RuntimeError("the worker process ended"))
+                fut.set_exception(RuntimeError(f"the worker process ended{self.how_it_ended()}"))
                 return fut
             self._pending.append(fut)
             stdin = self._proc.stdin
@@ -112,6 +123,7 @@ class Worker:
         except subprocess.TimeoutExpired:
             self._proc.kill()
             self._proc.wait(timeout=2.0)
+        forget_helper(self._proc.pid)
         if self._proc.stdout is not None:
             self._proc.stdout.close()
 

@@ -37,6 +37,12 @@ DEFAULT_RT_PRIORITY = 50
 
 #: threads that hand the control loop its data (see :func:`feeds_the_loop`)
 _FEEDERS: weakref.WeakSet[threading.Thread] = weakref.WeakSet()
+#: helper processes of the loop (see :func:`helps_the_loop`), by pid
+_HELPERS: set[int] = set()
+#: a helper process's niceness beside a loop at normal priority: it must not take the CPU from it
+#: (with two CPU-bound processes beside them on 2 cores, a fit at the loop's priority left the loop
+#: 38 ms without a command; at nice 10 the fit takes longer and the loop holds the robot meanwhile)
+HELPER_NICE_BESIDE_NORMAL_LOOP = 10
 #: the loop's scheduling (policy without reset-on-fork, parameters), once it is real-time
 _LOOP_SCHED: tuple[int, os.sched_param] | None = None
 
@@ -64,6 +70,8 @@ def set_realtime_priority(priority: int, *, reset_on_fork: bool = True) -> str:
     _LOOP_SCHED = (os.SCHED_FIFO, os.sched_param(priority))
     for thread in list(_FEEDERS):
         _lift(thread)
+    for pid in list(_HELPERS):
+        _place(pid)
     return f"real-time priority {priority} (SCHED_FIFO)"
 
 
@@ -79,6 +87,31 @@ def feeds_the_loop(thread: threading.Thread) -> None:
     """
     _FEEDERS.add(thread)
     _lift(thread)
+
+
+def helps_the_loop(pid: int) -> None:
+    """Schedule a helper process of the loop (the off-loop worker) so that it never takes the CPU
+    from the loop and is not starved by other work either: always at normal policy (never a
+    real-time one it would inherit from a real-time thread that started it); nice 0 once the loop
+    is real-time (the loop pre-empts it whatever its niceness, and at nice 10 two CPU-bound
+    processes left it about 5 % of a core: a 0.1 s fit took seconds, a kernel compile minutes);
+    :data:`HELPER_NICE_BESIDE_NORMAL_LOOP` while the loop runs at normal priority. Again whenever
+    :func:`set_realtime_priority` runs later."""
+    _HELPERS.add(pid)
+    _place(pid)
+
+
+def forget_helper(pid: int) -> None:
+    """A helper process that has ended."""
+    _HELPERS.discard(pid)
+
+
+def _place(pid: int) -> None:
+    nice = 0 if _LOOP_SCHED is not None else HELPER_NICE_BESIDE_NORMAL_LOOP
+    with contextlib.suppress(AttributeError, OSError):  # not Linux, ended, or refused: as it was
+        os.sched_setscheduler(pid, os.SCHED_OTHER, os.sched_param(0))
+    with contextlib.suppress(AttributeError, OSError):
+        os.setpriority(os.PRIO_PROCESS, pid, nice)
 
 
 def _lift(thread: threading.Thread) -> None:
