@@ -1,6 +1,5 @@
 import os
 import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -23,26 +22,11 @@ def realtime_harness():
     prepare_process()  # the off-loop worker starts now, at normal priority, not inheriting this one
     before = os.sched_getscheduler(0), os.sched_getparam(0)
     set_realtime_priority(40, reset_on_fork=False)
-    # the Python threads already running (pytest-xdist's channel, a thread an earlier test left):
-    # one that holds the interpreter lock when a CPU-bound process pre-empts it holds up every
-    # thread at real-time priority for a scheduler slice (a box "silent" for 24 ms beside two hogs)
-    lifted = []
-    for thread in threading.enumerate():
-        tid = thread.native_id
-        if thread is threading.current_thread() or tid is None:
-            continue
-        try:
-            was = os.sched_getscheduler(tid), os.sched_getparam(tid)
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(40))
-            lifted.append((tid, was))
-        except OSError:
-            pass
     yield
-    for tid, was in [(0, before), *lifted]:
-        try:
-            os.sched_setscheduler(tid, *was)
-        except OSError:
-            pass
+    try:
+        os.sched_setscheduler(0, *before)
+    except OSError:
+        pass
 
 
 def pytest_terminal_summary(terminalreporter):

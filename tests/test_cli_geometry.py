@@ -1,20 +1,18 @@
 """The profile and safe-offset commands, run as a user runs them."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 import pegtube as pt
+from cli import pegtube_cli
 
 PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65"]
 
 
 def run(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True,
-                          text=True, timeout=300)
+    proc = pegtube_cli(*args)
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc
@@ -46,6 +44,8 @@ def test_a_tilt_in_radians_and_radii_in_metres_are_pointed_out():
     assert "warning: --tilt 0.1309: tilts are in degrees; 0.1309 rad would be 7.50 deg" in out.stderr
     out = run("safe-offset", "--peg-radius", "0.00942", "--inner-radius", "0.0097", "--outer-radius",
               "0.01265", "--tilt", "7.5", "--json", check=False)
+    assert out.returncode == 0 and "Traceback" not in out.stderr  # warned, not refused (once an IndexError)
+    assert json.loads(out.stdout)["exact_mm"] == pytest.approx(8.6503e-3, rel=1e-4)  # the geometry scales
     assert "--peg-radius 0.00942: radii are in millimetres; 0.00942 m would be 9.42 mm" in out.stderr
     assert "--outer-radius 0.01265" in out.stderr
     quiet = run("safe-offset", *PARTS, "--tilt", "7.5", "--json")

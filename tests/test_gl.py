@@ -45,8 +45,9 @@ def run_simulate(tmp_path, env_gl):
     out = {k: tmp_path / f"{env_gl}.{k}" for k in ("mp4", "png", "json")}
     proc = subprocess.run([sys.executable, "-m", "pegtube.cli", "simulate", "--peg-radius", "9.42",
                            "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5", "--offset",
-                           "-5", "-3", "--video", str(out["mp4"]), "--plot", str(out["png"]), "--save",
-                           str(out["json"]), "--json"], capture_output=True, text=True, timeout=300, env=env)
+                           "-5", "-3", "--video", str(out["mp4"]), "--video-fps", "4", "--plot",
+                           str(out["png"]), "--save", str(out["json"]), "--json"], capture_output=True,
+                          text=True, timeout=300, env=env)
     return proc, out
 
 

@@ -112,7 +112,7 @@ def test_a_replayed_trial_can_be_plotted_filmed_and_saved_and_stays_the_same(sto
     nothing (the row is still identical), and each file written is named."""
     png, mp4, js = tmp_path / "t.png", tmp_path / "t.mp4", tmp_path / "t.json"
     rep = cli("replay", str(_copy(stored, tmp_path)), "--trial", "0", "--strategy", "force",
-              "--plot", str(png), "--video", str(mp4), "--save", str(js))
+              "--plot", str(png), "--video", str(mp4), "--video-fps", "4", "--save", str(js))
     assert rep.returncode == 0, rep.stdout + rep.stderr
     assert "identical to the stored row" in rep.stdout
     for f in (png, mp4, js):

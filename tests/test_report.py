@@ -1,12 +1,11 @@
 """Reports say what they are made of: intervals, parameters, help texts with their defaults."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from cli import pegtube_cli
 from pegtube.campaign import CampaignSpec
 from pegtube.report.campaign_report import parameters_table, wilson_interval
 
@@ -27,17 +26,14 @@ def test_parameters_table_names_the_campaign():
 
 
 def test_help_shows_real_defaults_only():
-    out = subprocess.run([sys.executable, "-m", "pegtube.cli", "profile", "--help"], capture_output=True,
-                         text=True, timeout=60).stdout
+    out = pegtube_cli("profile", "--help").stdout
     out = " ".join(out.split())  # argparse wraps to the terminal width
     assert "(default: None)" not in out and "(default: False)" not in out
     assert "(default: 0.5)" in out and "(default: exact)" in out
-    top = subprocess.run([sys.executable, "-m", "pegtube.cli", "--help"], capture_output=True, text=True,
-                         timeout=60).stdout
+    top = pegtube_cli("--help").stdout
     assert "``" not in top and "Millimetres, degrees and newtons" in top  # no RST markup
     for cmd in ("locate", "simulate", "campaign", "insert"):  # one default per option, never two
-        text = subprocess.run([sys.executable, "-m", "pegtube.cli", cmd, "--help"], capture_output=True,
-                              text=True, timeout=60).stdout
+        text = pegtube_cli(cmd, "--help").stdout
         flat = " ".join(text.split())
         for chunk in flat.split(" --")[1:]:
             assert chunk.count("(default") <= 1, (cmd, chunk)
@@ -46,8 +42,7 @@ def test_help_shows_real_defaults_only():
 def test_version_is_printed():
     import pegtube
 
-    out = subprocess.run([sys.executable, "-m", "pegtube.cli", "--version"], capture_output=True, text=True,
-                         timeout=60)
+    out = pegtube_cli("--version")
     assert out.returncode == 0 and out.stdout.strip() == f"pegtube {pegtube.__version__}"
 
 

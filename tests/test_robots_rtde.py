@@ -357,3 +357,25 @@ def test_cli_insert_link_errors_are_one_line():
     assert "Traceback" not in proc.stderr
     proc = _cli("insert", "--robot", "ur-rtde", *PARTS, "--surface-z", "0")
     assert proc.returncode == 2 and "needs --host" in proc.stderr
+
+
+@one_at_a_time
+def test_the_period_is_measured_on_the_controllers_clock():
+    """The stream's period is checked on the controller's ``timestamp``, the link's robot time: a
+    controller whose clock steps 8 ms a package is refused at 83.3 Hz requested (12 ms) and taken
+    at 125 Hz, whatever this PC's clock said of the arrivals."""
+    peer = RtdeControllerEmulator(ScriptedRobot(period_s=0.008), vertical_rotvec=(0.0, 0.0, 0.0)).start()
+    try:
+        with pytest.raises(RtdeError, match=r"^the controller streams every 8\.0 ms on its clock, requested "
+                                            r"83\.3333 Hz \(12\.0 ms\)$"):
+            RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=1000.0 / 12.0,
+                                 vertical_rotvec=(0.0, 0.0, 0.0))).connect()
+    finally:
+        peer.stop()
+    peer = RtdeControllerEmulator(ScriptedRobot(period_s=0.008), vertical_rotvec=(0.0, 0.0, 0.0)).start()
+    try:
+        with RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=125.0,
+                                  vertical_rotvec=(0.0, 0.0, 0.0))).connect() as robot:
+            assert robot.stats.period_measured_s == pytest.approx(0.008, abs=1e-12)
+    finally:
+        peer.stop()

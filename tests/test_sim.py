@@ -119,7 +119,7 @@ PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12
 def test_cli_simulate_json_plot_and_video(tmp_path):
     png, mp4 = tmp_path / "e.png", tmp_path / "e.mp4"
     proc = _cli("simulate", *PARTS, "--offset", "-7.53", "-7.2", "--seed", "2", "--json",
-                "--plot", str(png), "--video", str(mp4))
+                "--plot", str(png), "--video", str(mp4), "--video-fps", "5")
     assert proc.returncode == 0, proc.stderr
     rec = json.loads(proc.stdout)
     for key in ("success", "hole_direction_deg", "true_hole_direction_deg", "robot_time_s",
@@ -128,6 +128,15 @@ def test_cli_simulate_json_plot_and_video(tmp_path):
     assert rec["success"] and len(rec["profile"]["alpha_deg"]) == len(rec["profile"]["depth_mm"]) > 400
     assert png.stat().st_size > 50_000
     assert mp4.stat().st_size > 50_000 and mp4.read_bytes()[4:8] == b"ftyp"
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(mp4) as video:  # one frame every 0.2 s of robot time, at 5 frames/s
+        frames = sum(1 for _ in video)
+        assert video.get_meta_data()["fps"] == 5.0
+    assert abs(frames - rec["robot_time_s"] * 5) <= 2
+    bad = _cli("simulate", *PARTS, "--offset", "0", "0", "--video", str(mp4), "--video-fps", "0")
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+        "pegtube: error: argument --video-fps: '0' frames per second is not allowed (1 to 60)"]
 
 
 def test_cli_simulate_ideal_profile_compares_directly_with_depth_profile():

@@ -146,8 +146,9 @@ class Replayed(NamedTuple):
 
 
 def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = "none",
-                   video: str | None = None, recorder: Any = None) -> Replayed:
-    """Run one stored trial again, optionally filmed and logged (``recorder``)."""
+                   video: str | None = None, recorder: Any = None, video_fps: int = 20) -> Replayed:
+    """Run one stored trial again, optionally filmed (``video_fps`` frames per robot second) and
+    logged (``recorder``)."""
     import time
 
     from pegtube.campaign.trial import episode, result_row
@@ -155,7 +156,7 @@ def replay_episode(results: str | Path, trial: int, strategy: str, fault: str = 
     t = find_trial(results, trial, strategy, fault)
     stored = next((r for r in ResultStore(results).rows() if row_key(r) == t.key), None)
     t0 = time.perf_counter()
-    res = episode(t, video, recorder)
+    res = episode(t, video, recorder, video_fps)
     return Replayed(result_row(t, res, t0), stored, res, t)
 
 

@@ -48,7 +48,7 @@ def parts(t: TrialSpec) -> tuple[Peg, Tube]:
                                       chamfer_angle_deg=t.extra.get("chamfer_angle_deg", 45.0))
 
 
-def episode(t: TrialSpec, video: str | None = None, recorder: Any = None) -> Any:
+def episode(t: TrialSpec, video: str | None = None, recorder: Any = None, video_fps: int = 20) -> Any:
     """Simulate the trial's episode (an :class:`~pegtube.control.EpisodeResult`), optionally filmed
     and logged (``recorder``: an :class:`~pegtube.logs.EpisodeLog`)."""
     from pegtube.sim import CellConfig, Grasp, Imperfections, fault_class
@@ -69,7 +69,7 @@ def episode(t: TrialSpec, video: str | None = None, recorder: Any = None) -> Any
                            "start_uncertainty_mm": t.extra.get("start_uncertainty_mm"),
                            "start_sigma_mm": t.extra.get("start_sigma_mm"),
                            "max_search_time_s": t.extra.get("max_search_time_s")}, "search"),
-                       strategy=strategy_for(t), video=video, recorder=recorder,
+                       strategy=strategy_for(t), video=video, video_fps=video_fps, recorder=recorder,
                        calibrate_grasp=t.extra.get("calibrate_grasp", False))
 
 

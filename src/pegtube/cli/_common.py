@@ -76,6 +76,19 @@ def nonneg_int(text: str) -> int:
     return v
 
 
+#: frames per second a video may have (``--video-fps``)
+VIDEO_FPS_RANGE = (1, 60)
+
+
+def video_fps(text: str) -> int:
+    """An argparse type: a video's frame rate, 1 to 60."""
+    v = nonneg_int(text)
+    lo, hi = VIDEO_FPS_RANGE
+    if not lo <= v <= hi:
+        raise argparse.ArgumentTypeError(f"{text!r} frames per second is not allowed ({lo} to {hi})")
+    return v
+
+
 def port(text: str) -> int:
     """An argparse type: a TCP/UDP port."""
     v = nonneg_int(text)

@@ -17,6 +17,7 @@ from pegtube.cli._common import (
     require_mujoco,
     say_logged,
     say_written,
+    video_fps,
 )
 from pegtube.errors import PegtubeError
 
@@ -95,6 +96,8 @@ def register(sub: Any) -> None:
     rp.add_argument("--json", action="store_true", help="print both rows as JSON")
     rp.add_argument("--plot", metavar="FILE.png", help="the episode's figure (profile, force, path)")
     rp.add_argument("--video", metavar="FILE.mp4", help="film the episode (offscreen rendering)")
+    rp.add_argument("--video-fps", type=video_fps, default=20, metavar="N",
+                    help="the video's frames per robot second (1-60)")
     rp.add_argument("--save", metavar="FILE.json", help="the whole episode result (trace, events)")
     add_log_options(rp)
     rp.set_defaults(func=cmd_replay)
@@ -231,7 +234,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     t = find_trial(args.results, args.trial, args.strategy, args.fault)
     with open_log(args, t.peg_radius_mm, lossless=True) as log:
         new, old, res, t = replay_episode(args.results, args.trial, args.strategy, args.fault,
-                                          video=str(video) if video else None, recorder=log)
+                                          video=str(video) if video else None, recorder=log,
+                                          video_fps=args.video_fps)
     if plot is not None:
         from pegtube.campaign.trial import parts
         from pegtube.report.episode import plot_episode

@@ -5,13 +5,23 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from pegtube.cli._common import require_mujoco
+from pegtube.cli._common import nonneg_int, require_mujoco
+
+
+def peg_count(text: str) -> int:
+    """An argparse type: how many pegs, 1 to 1000."""
+    v = nonneg_int(text)
+    if not 1 <= v <= 1000:
+        raise argparse.ArgumentTypeError(f"{text!r} pegs is not allowed (1 to 1000)")
+    return v
 
 
 def register(sub: Any) -> None:
     rr = sub.add_parser("reproduce", help="the paper's figures and numbers, side by side")
     rr.add_argument("--out", default="reproduce-output", metavar="DIR", help="output folder")
     rr.add_argument("--quick", action="store_true", help="10 pegs instead of 40 in the peg experiment")
+    rr.add_argument("--pegs", type=peg_count, metavar="N",
+                    help="pegs in the peg experiment (default: 40, the paper's; 10 with --quick)")
     rr.set_defaults(func=cmd_reproduce)
 
 
@@ -19,5 +29,5 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     require_mujoco()
     from pegtube.report.reproduce import reproduce
 
-    reproduce(args.out, quick=args.quick)
+    reproduce(args.out, quick=args.quick, pegs=args.pegs)
     return 0

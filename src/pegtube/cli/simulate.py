@@ -20,6 +20,7 @@ from pegtube.cli._common import (
     require_mujoco,
     say_logged,
     say_written,
+    video_fps,
 )
 from pegtube.errors import PegtubeError
 
@@ -54,6 +55,9 @@ def register(sub: Any) -> None:
     sp.add_argument("--json", action="store_true", help="print the result record as JSON")
     sp.add_argument("--plot", metavar="FILE.png", help="profile, force and phases over time")
     sp.add_argument("--video", metavar="FILE.mp4", help="render the episode offscreen")
+    sp.add_argument("--video-fps", type=video_fps, default=20, metavar="N",
+                    help="the video's frames per robot second (1-60; each frame costs about 65 ms "
+                         "of rendering on a CPU without a GPU)")
     sp.add_argument("--save", metavar="FILE.json", help="save the full result record")
     add_log_options(sp)
     sp.set_defaults(func=cmd_simulate)
@@ -110,7 +114,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     progress = progress_printer("simulating")
     with open_log(args, peg.radius_mm, lossless=True) as log:
         res = run_episode(peg, tube, tuple(args.offset), tilt_deg=args.tilt, seed=args.seed, cell=cell,
-                          insertion=insertion, video=video, progress=progress, recorder=log,
+                          insertion=insertion, video=video, video_fps=args.video_fps, progress=progress,
+                          recorder=log,
                           calibrate_grasp=args.calibrate_grasp)
     if sys.stderr.isatty():
         sys.stderr.write("\r" + " " * 40 + "\r")

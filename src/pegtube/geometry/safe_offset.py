@@ -92,7 +92,8 @@ def safe_offset(peg: Peg, tube: Tube, tilt_deg: float) -> SafeOffset:
     paper = paper_safe_offset_mm(peg.cap_radius_mm, r1, r2, theta) if w == 0.0 else math.nan
     exact = math.nan
     if theta > 0.0:
-        ds = np.arange(0.05, r2 + r, 0.05)
+        step = min(0.05, (r2 + r) / 200.0)  # 0.05 mm, finer for parts under 10 mm across
+        ds = np.arange(step, r2 + r, step)
         prev = _margin_mm(ds[0], theta, g)
         for d0, d1 in itertools.pairwise(ds):
             cur = _margin_mm(d1, theta, g)

@@ -252,7 +252,8 @@ class RtdeConfig:
         timeout_s: longest wait for a package in a cycle.
         connect_timeout_s: the whole handshake and the period check must finish within this.
         connect_packages: packages observed (with the hold set-point written) before the first move.
-        period_tolerance: relative deviation of the measured package period allowed at connect.
+        period_tolerance: relative deviation of the package period allowed at connect, measured on
+            the controller's clock (the step of its ``timestamp``).
         force_source: ``"tcp"`` reads ``actual_TCP_force``; ``"none"``: the force comes from an
             external sensor, and reading it here is an error.
         force_sign: +1 if ``actual_TCP_force`` is the force the environment applies to the tool
@@ -306,7 +307,7 @@ class RtdeStats:
     packages: int = 0
     skipped: int = 0
     controller_version: tuple[int, ...] = ()
-    period_measured_s: float = math.nan
+    period_measured_s: float = math.nan  # the step of the controller's timestamp at connect [s]
     messages: list[tuple[str, str]] = field(default_factory=list)  # (level, text)
 
 
@@ -370,15 +371,18 @@ class RtdeRobot:
         self._t0 = self._ts
         self._set = self._pose_of(self._pose_m)
         self._target = self._set
-        arrivals = [time.monotonic()]
+        # the period on the controller's clock (its ``timestamp``, the link's robot time): arrival
+        # times on this PC's clock measure this PC too, and packages read back to back after a
+        # held-up moment once made a dry run's 12 ms stream look like 8.4 ms and refused it
+        stamps = [self._ts]
         for _ in range(cfg.connect_packages):
             self._send_setpoint(self._set)
             self._receive(deadline)
-            arrivals.append(time.monotonic())
-        period = float(np.median(np.diff(arrivals)))
+            stamps.append(self._ts)
+        period = float(np.median(np.diff(stamps)))
         self.stats.period_measured_s = period
-        if abs(period - self.period_s) > cfg.period_tolerance * self.period_s:
-            raise RtdeError(f"the controller streams every {1e3 * period:.1f} ms, requested "
+        if not abs(period - self.period_s) <= cfg.period_tolerance * self.period_s:
+            raise RtdeError(f"the controller streams every {1e3 * period:.1f} ms on its clock, requested "
                             f"{cfg.frequency_hz:g} Hz ({1e3 * self.period_s:.1f} ms)")
         self._check_state()
         self._guard = LinkGuard(self._set, cfg.limits, self.period_s, RtdeError,

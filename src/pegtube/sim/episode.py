@@ -22,7 +22,7 @@ from pegtube.sim.faults import FaultyRobot
 def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_deg: float = 7.5,
                 seed: int = 0, cell: CellConfig | None = None,
                 insertion: InsertionConfig | None = None, video: str | Path | None = None,
-                log: Callable[[str], None] | None = None,
+                video_fps: int = 20, log: Callable[[str], None] | None = None,
                 progress: Callable[[float], None] | None = None,
                 strategy: SearchStrategy | None = None, touch_off: bool = False,
                 recorder: Recorder | None = None, calibrate_grasp: bool = False) -> EpisodeResult:
@@ -37,6 +37,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
             the cell's (z = 0) unless ``touch_off``. A noiseless cell switches off the
             controller's live-sensor check (``require_sensor_noise``), which cannot apply.
         video: write an MP4 of the episode here (offscreen rendering).
+        video_fps: its frames per robot second.
         log: receives the controller's log lines.
         progress: receives the robot time [s] every simulated second.
         strategy: the search strategy (default: the depth method with ``insertion.method``).
@@ -70,7 +71,7 @@ def run_episode(peg: Peg, tube: Tube, offset_mm: tuple[float, float], *, tilt_de
     sim = SimCell(peg, tube, start, cell, seed=seed)
     robot: Any = FaultyRobot(sim, cell.faults, seed) if cell.faults.wraps_robot else sim
     if video is not None or progress is not None:
-        robot = _Observed(robot, sim, video, progress)
+        robot = _Observed(robot, sim, video, progress, fps=video_fps)
     if recorder is not None:
         recorder.simulated(lambda: sim.cycle_true_force_n)
     if calibrate_grasp:
