@@ -125,8 +125,9 @@ def test_every_row_is_validated_and_the_report_says_what_it_skipped(tmp_path):
 
 def test_a_failed_start_leaves_no_files(tmp_path):
     out = tmp_path / "nothing.csv"
+    # named at once by pegtube's probe (Dask itself retried for its 10 s timeout)
     one_line(cli("campaign", "--out", str(out), "--trials", "1", *FAST, "--scheduler", "tcp://127.0.0.1:1"),
-             "cannot reach the Dask scheduler")
+             "cannot reach the Dask scheduler at tcp://127.0.0.1:1: the connection was refused")
     assert not out.exists() and not spec_path(out).exists()
 
 

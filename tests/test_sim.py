@@ -1,13 +1,12 @@
 """The MuJoCo cell: fidelity against the exact geometry, the sensor pipeline, and real episodes."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 import pegtube as pt
+from cli import pegtube_cli
 from pegtube.control import ToolPose
 from pegtube.sim import CellConfig, Imperfections, SimCell, run_episode
 
@@ -108,9 +107,8 @@ def test_fig5_case_beyond_the_safe_offset_inserts_with_imperfections():
     assert res.robot_time_s < 15.0 and res.peak_force_n < 20.0
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                          timeout=600)
+def _cli(*args, fresh=False):
+    return pegtube_cli(*args, fresh=fresh)
 
 
 PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5"]
@@ -119,7 +117,7 @@ PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--outer-radius", "12
 def test_cli_simulate_json_plot_and_video(tmp_path):
     png, mp4 = tmp_path / "e.png", tmp_path / "e.mp4"
     proc = _cli("simulate", *PARTS, "--offset", "-7.53", "-7.2", "--seed", "2", "--json",
-                "--plot", str(png), "--video", str(mp4), "--video-fps", "5")
+                "--plot", str(png), "--video", str(mp4), "--video-fps", "5", fresh=True)
     assert proc.returncode == 0, proc.stderr
     rec = json.loads(proc.stdout)
     for key in ("success", "hole_direction_deg", "true_hole_direction_deg", "robot_time_s",
@@ -128,12 +126,10 @@ def test_cli_simulate_json_plot_and_video(tmp_path):
     assert rec["success"] and len(rec["profile"]["alpha_deg"]) == len(rec["profile"]["depth_mm"]) > 400
     assert png.stat().st_size > 50_000
     assert mp4.stat().st_size > 50_000 and mp4.read_bytes()[4:8] == b"ftyp"
-    import imageio.v2 as imageio
+    from imageio_ffmpeg import count_frames_and_secs
 
-    with imageio.get_reader(mp4) as video:  # one frame every 0.2 s of robot time, at 5 frames/s
-        frames = sum(1 for _ in video)
-        assert video.get_meta_data()["fps"] == 5.0
-    assert abs(frames - rec["robot_time_s"] * 5) <= 2
+    frames, seconds = count_frames_and_secs(str(mp4))  # one frame every 0.2 s of robot time, 5 a second
+    assert abs(frames - rec["robot_time_s"] * 5) <= 2 and seconds == pytest.approx(frames / 5.0, abs=0.05)
     bad = _cli("simulate", *PARTS, "--offset", "0", "0", "--video", str(mp4), "--video-fps", "0")
     assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
         "pegtube: error: argument --video-fps: '0' frames per second is not allowed (1 to 60)"]

@@ -16,10 +16,29 @@ from pegtube.errors import PegtubeError, check_number
 _MAX_WORKERS_PER_CORE = 4
 
 
+def _probe(scheduler: str) -> None:
+    """A TCP scheduler that refuses the connection is named at once (Dask retries until its
+    10 s timeout); anything else is Dask's to judge."""
+    import socket
+    from urllib.parse import urlsplit
+
+    url = urlsplit(scheduler)
+    if url.scheme != "tcp" or url.hostname is None or url.port is None:
+        return
+    try:
+        socket.create_connection((url.hostname, url.port), timeout=10.0).close()
+    except ConnectionRefusedError:
+        raise PegtubeError(f"cannot reach the Dask scheduler at {scheduler}: the connection was refused "
+                           "(is the scheduler running, and is the port right?)") from None
+    except OSError:
+        pass  # unreachable, a timeout, a name that does not resolve: Client says it
+
+
 def _client(scheduler: str | None, workers: int | None, dashboard: str | None = None) -> Any:
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
+        _probe(scheduler)
         try:
             return Client(scheduler, timeout="10s")
         except OSError as exc:
