@@ -254,3 +254,19 @@ def test_a_worker_that_ends_under_a_job_says_how():
         assert not w.alive and w.how_it_ended() == " (exit status 3)"
     finally:
         w.close()
+
+
+def test_a_cancelled_jobs_late_answer_leaves_the_worker_answering():
+    """A job given up on (its hold timed out, a partial turn's fit no longer needed) is answered
+    later all the same; that answer once ended the worker's reader (InvalidStateError) and left
+    a live worker nobody heard: every later job timed out (seen beside two CPU hogs)."""
+    from pegtube.control.offloop import Worker
+
+    w = Worker()
+    try:
+        assert w.ready.wait(120)
+        slow = w.submit(time.sleep, 0.3)
+        assert slow.cancel()
+        assert w.submit(pow, 2, 10).result(timeout=30) == 1024 and w.alive
+    finally:
+        w.close()

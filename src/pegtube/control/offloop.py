@@ -75,14 +75,20 @@ class Worker:
                 with self._lock:
                     fut = self._pending.popleft()
                     self.answered += 1
-                if kind == "ok":
-                    fut.set_result(value)
-                else:
-                    fut.set_exception(value if isinstance(value, BaseException)
-                                      else RuntimeError(f"the worker process failed: {value}"))
+                # a job cancelled meanwhile (its hold timed out, a partial turn's fit no longer
+                # needed) still gets its answer: dropped here. Once it raised InvalidStateError,
+                # which ended this thread and left a live worker that answered no one again
+                with contextlib.suppress(InvalidStateError):
+                    if kind == "ok":
+                        fut.set_result(value)
+                    else:
+                        fut.set_exception(value if isinstance(value, BaseException)
+                                          else RuntimeError(f"the worker process failed: {value}"))
         except Exception:  # the worker exited (EOF) or the stream broke: fail what is pending
             with self._lock:
                 pending, self._pending = list(self._pending), deque()
+            if self._proc.poll() is None:  # alive, but its answers can no longer be read: end it,
+                self._proc.kill()          # so that the next job goes to a new one
             with contextlib.suppress(subprocess.TimeoutExpired):
                 self._proc.wait(timeout=1.0)
             forget_helper(self._proc.pid)
