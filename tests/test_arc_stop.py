@@ -11,9 +11,14 @@ from pegtube.control import InsertionConfig, InsertionController
 from pegtube.control.arcstop import ArcStop
 from pegtube.estimation import clean_profile, locate_arc
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
-# the tests on a robot kept to the wall clock run on the real-time worker (make test: -n 2 --dist loadgroup)
-wall_clock = pytest.mark.xdist_group("realtime")
+
+def wall_clock(test):
+    """A test against a robot on its own clock: one at a time (one worker runs them all), the loop
+    at real-time priority as ``pegtube insert`` runs it (``realtime_harness``). At normal priority
+    the off-loop worker yields to the loop at nice 10, and beside three CPU-bound processes the new
+    worker of the killed-worker test took more than 30 s to load its kernels."""
+    return pytest.mark.xdist_group("realtime")(pytest.mark.usefixtures("realtime_harness")(test))
+
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 
