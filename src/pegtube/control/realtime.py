@@ -93,10 +93,10 @@ def helps_the_loop(pid: int) -> None:
     """Schedule a helper process of the loop (the off-loop worker) so that it never takes the CPU
     from the loop and is not starved by other work either: always at normal policy (never a
     real-time one it would inherit from a real-time thread that started it); nice 0 once the loop
-    is real-time (the loop pre-empts it whatever its niceness, and at nice 10 two CPU-bound
-    processes left it about 5 % of a core: a 0.1 s fit took seconds, a kernel compile minutes);
-    :data:`HELPER_NICE_BESIDE_NORMAL_LOOP` while the loop runs at normal priority. Again whenever
-    :func:`set_realtime_priority` runs later."""
+    is real-time (the loop pre-empts it whatever its niceness, and by the kernel's weights a nice-10
+    process beside four CPU-bound ones gets about 5 % of a core: a new worker beside three of them
+    took more than 30 s to load its kernels); :data:`HELPER_NICE_BESIDE_NORMAL_LOOP` while the
+    loop runs at normal priority. Again whenever :func:`set_realtime_priority` runs later."""
     _HELPERS.add(pid)
     _place(pid)
 
