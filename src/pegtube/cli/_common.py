@@ -76,17 +76,18 @@ def nonneg_int(text: str) -> int:
     return v
 
 
-#: frames per second a video may have (``--video-fps``)
-VIDEO_FPS_RANGE = (1, 60)
+def int_between(lo: int, hi: int, noun: str) -> Callable[[str], int]:
+    """An argparse type: an integer from ``lo`` to ``hi``; ``noun`` names its unit in the error."""
+    def parse(text: str) -> int:
+        v = nonneg_int(text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text!r} {noun} is not allowed ({lo} to {hi})")
+        return v
+    return parse
 
 
-def video_fps(text: str) -> int:
-    """An argparse type: a video's frame rate, 1 to 60."""
-    v = nonneg_int(text)
-    lo, hi = VIDEO_FPS_RANGE
-    if not lo <= v <= hi:
-        raise argparse.ArgumentTypeError(f"{text!r} frames per second is not allowed ({lo} to {hi})")
-    return v
+#: a video's frame rate (``--video-fps``)
+video_fps = int_between(1, 60, "frames per second")
 
 
 def port(text: str) -> int:

@@ -5,15 +5,10 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from pegtube.cli._common import nonneg_int, require_mujoco
+from pegtube.cli._common import int_between, require_mujoco
 
-
-def peg_count(text: str) -> int:
-    """An argparse type: how many pegs, 1 to 1000."""
-    v = nonneg_int(text)
-    if not 1 <= v <= 1000:
-        raise argparse.ArgumentTypeError(f"{text!r} pegs is not allowed (1 to 1000)")
-    return v
+#: how many pegs the peg experiment may have (``--pegs``)
+peg_count = int_between(1, 1000, "pegs")
 
 
 def register(sub: Any) -> None:
