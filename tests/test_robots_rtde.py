@@ -379,3 +379,11 @@ def test_the_period_is_measured_on_the_controllers_clock():
             assert robot.stats.period_measured_s == pytest.approx(0.008, abs=1e-12)
     finally:
         peer.stop()
+    # a controller clock that does not advance (a frozen timestamp, packages still coming): refused
+    peer = RtdeControllerEmulator(ScriptedRobot(period_s=0.0), vertical_rotvec=(0.0, 0.0, 0.0)).start()
+    try:
+        with pytest.raises(RtdeError, match=r"^the controller streams every 0\.0 ms on its clock"):
+            RtdeRobot(RtdeConfig(host="127.0.0.1", port=peer.address[1], frequency_hz=125.0,
+                                 vertical_rotvec=(0.0, 0.0, 0.0))).connect()
+    finally:
+        peer.stop()
