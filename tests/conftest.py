@@ -11,7 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @pytest.fixture
-def realtime_harness():
+def realtime_harness(request):
     """The test's thread, and every thread and process it starts, at real-time priority (when the
     kernel allows it): an emulated box or controller stands in for a device with its own CPU, and
     the cell is the robot's physics. Beside a busy host (CI, two CPU hogs) their threads at normal
@@ -21,7 +21,9 @@ def realtime_harness():
 
     prepare_process()  # the off-loop worker starts now, at normal priority, not inheriting this one
     before = os.sched_getscheduler(0), os.sched_getparam(0)
-    set_realtime_priority(40, reset_on_fork=False)
+    said = set_realtime_priority(40, reset_on_fork=False)
+    if "refused" in said:  # the end of the run says so: these tests then share the CPU with all else
+        request.node.user_properties.append(("realtime_refused", said))
     yield
     try:
         os.sched_setscheduler(0, *before)
@@ -40,44 +42,78 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.section("control loops against controllers on their own clock")
         for line in sorted(lines):
             terminalreporter.line(line)
+    reruns = [value for rep in reports if rep.when == "call"
+              for name, value in rep.user_properties if name == "host_rerun"]
+    refused = {value for rep in reports for name, value in rep.user_properties if name == "realtime_refused"}
+    if refused:
+        terminalreporter.section("real-time priority refused")
+        terminalreporter.line("\n".join(sorted(refused)))
+    timed = [value for rep in reports if rep.when == "call"
+             for name, value in rep.user_properties if name == "host_clock"]
+    if timed:
+        terminalreporter.section("wall-clock tests run again because the host took a vCPU")
+        terminalreporter.line(f"{len(reruns)} attempt(s) run again, of {len(timed)} tests on the wall clock")
+        for line in sorted(reruns):
+            terminalreporter.line(line)
 
 
-#: a test marked ``host_clock`` that failed while the hypervisor took at least this much of one
-#: vCPU [s] is run again, up to HOST_CLOCK_ATTEMPTS times (quiet runs here: under 0.15 s; the
-#: contended stretches that failed: 3.1-24 s)
-HOST_DISTURBED_S = 1.0
+#: a ``host_clock`` test that failed while one vCPU lost at least this much to the hypervisor within
+#: any HOST_WINDOW_S stretch of the attempt is run again, up to HOST_CLOCK_ATTEMPTS times. The
+#: tightest deadline such a test keeps is 9 ms (an RSI answer, 0.75 of a 12 ms cycle); quiet hosts
+#: here lose nothing (0 ticks in minutes); the CI host that failed four RSI tests at once lost
+#: 0.5-0.8 s of each vCPU in one later 20 s episode, with a 207 ms stall of the simulated controller
+HOST_STALL_S = 0.03
+HOST_WINDOW_S = 1.0
 HOST_CLOCK_ATTEMPTS = 3
+
+
+def pytest_collection_modifyitems(items):
+    """Every test of the real-time group keeps the wall clock against a peer on this computer:
+    it is a ``host_clock`` test."""
+    for item in items:
+        group = item.get_closest_marker("xdist_group")
+        if group is not None and group.args[:1] == ("realtime",):
+            item.add_marker(pytest.mark.host_clock)
 
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtest_protocol(item, nextitem):
     """Run a ``host_clock`` test again when it failed while the host took the CPU.
 
-    Its device emulator (an F/T box streaming at 1 kHz, a thread of the test's process) or simulated
-    controller (a wall-clock peer) runs on this computer: when the hypervisor deschedules the vCPU
-    (steal: seen at 11-23 % of the CPU for minutes), the box goes silent for tens of milliseconds or
-    the controller stalls, and pegtube's checks rightly stop, which a device with a CPU of its own
-    would not cause. The stolen time is measured during each attempt
-    (``pegtube.sim.wallclock.StolenTime``); an attempt that fails with less than
-    HOST_DISTURBED_S stolen is reported at once, and no check of the test is changed.
+    Its device emulator (an F/T box streaming at 1 kHz, an RSI controller on a 12 ms clock, a
+    thread of the test's process or a process beside it) runs on this computer: when the
+    hypervisor deschedules the vCPU (steal: seen at 11-23 % of the CPU for minutes), the box goes
+    silent for tens of milliseconds or the controller stalls, and pegtube's checks rightly stop,
+    which a device with a CPU of its own would not cause. The stolen time is measured during each
+    attempt (``pegtube.sim.wallclock.StolenTime``); an attempt that fails while no vCPU lost
+    HOST_STALL_S in a HOST_WINDOW_S stretch is reported at once, and no check of the test is
+    changed. Every test run again is listed at the end of the run with what the host took.
     """
     if item.get_closest_marker("host_clock") is None:
         return None
     from pegtube.sim.wallclock import StolenTime
 
     item.ihook.pytest_runtest_logstart(nodeid=item.nodeid, location=item.location)
+    reruns = []
     for attempt in range(1, HOST_CLOCK_ATTEMPTS + 1):
+        item.user_properties = []  # what this attempt records (a loop's figures), not an earlier one's
         with StolenTime() as host:
             reports = runtestprotocol(item, nextitem=nextitem, log=False)
-        stolen = max(host.total_s(), default=0.0)
+        burst = host.largest_burst_s(HOST_WINDOW_S)
         failed = any(r.failed for r in reports)
-        if not failed or stolen < HOST_DISTURBED_S or attempt == HOST_CLOCK_ATTEMPTS:
+        if failed:
+            for r in reports:
+                r.sections.append(("host clock", f"attempt {attempt} failed; one vCPU lost up to "
+                                                 f"{burst:.2f} s in {HOST_WINDOW_S:g} s to the host "
+                                                 f"({max(host.total_s(), default=0.0):.2f} s in all)"))
+        if not failed or burst < HOST_STALL_S or attempt == HOST_CLOCK_ATTEMPTS:
             break
+        reruns.append(("host_rerun", f"{item.nodeid}: attempt {attempt} failed while one vCPU lost "
+                                     f"{burst:.2f} s in {HOST_WINDOW_S:g} s"))
         item._initrequest()  # fresh fixtures for the next attempt
     for r in reports:
-        if attempt > 1 or (failed and stolen >= HOST_DISTURBED_S):
-            r.sections.append(("host clock", f"attempt {attempt}; the host took {stolen:.2f} s of a vCPU "
-                                             "during it"))
+        if r.when == "call":
+            r.user_properties = [*r.user_properties, ("host_clock", attempt), *reruns]
         item.ihook.pytest_runtest_logreport(report=r)
     item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
     return True

@@ -52,7 +52,7 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
     """The episode is judged by every check below. The controller is simulated on this
     computer: when the hypervisor takes a vCPU it stalls with it (up to 0.94 s physics cycles
     seen, and the link's own tracking check stops the episode, rightly), so a failure while the
-    host took more than a second of a vCPU is run again (``host_clock``, tests/conftest.py)."""
+    host took a vCPU is run again (``host_clock``, tests/conftest.py)."""
     cell = tmp_path / "cell.toml"
     cell.write_text(ROBOT[link].format(port=49500 + (os.getpid() + 7 * next(_RUNS)) % 400) + PARTS)
     env = {"ROS_DOMAIN_ID": str(100 + os.getpid() % 100), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",

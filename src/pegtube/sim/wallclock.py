@@ -107,6 +107,16 @@ class StolenTime:
         j = min(len(self._t) - 1, bisect.bisect_left(self._t, t1 + STEAL_ACCOUNTING_S))
         return self.tick_s * max(b - a for a, b in zip(self._ticks[i], self._ticks[j], strict=True))
 
+    def largest_burst_s(self, window_s: float = 1.0) -> float:
+        """The most time one vCPU lost in any ``window_s`` stretch of the block [s] (a stall that a
+        device with a CPU of its own would not see, however little the block lost overall)."""
+        most, j = 0, 0
+        for i in range(len(self._t)):
+            while self._t[i] - self._t[j] > window_s:
+                j += 1
+            most = max(most, *(b - a for a, b in zip(self._ticks[j], self._ticks[i], strict=True)))
+        return self.tick_s * most
+
     def total_s(self) -> list[float]:
         """Each vCPU's stolen time over the whole block [s]."""
         if len(self._t) < 2:
