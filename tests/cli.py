@@ -30,6 +30,7 @@ def pegtube_cli(*args: str, fresh: bool = False, timeout: float = 600.0,
 
     out, err = io.StringIO(), io.StringIO()
     here = os.getcwd()
+    sched = os.sched_getscheduler(0), os.sched_getparam(0)
     try:
         if cwd is not None:
             os.chdir(cwd)
@@ -40,4 +41,10 @@ def pegtube_cli(*args: str, fresh: bool = False, timeout: float = 600.0,
                 code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     finally:
         os.chdir(here)
+        changed = (os.sched_getscheduler(0), os.sched_getparam(0)) != sched
+        if changed:  # a command that reached a robot link raised its loop's priority: not in a test worker
+            os.sched_setscheduler(0, *sched)
+    if changed:
+        raise AssertionError(f"pegtube {' '.join(argv)} changed the test process's scheduling: run it with "
+                             "fresh=True")
     return subprocess.CompletedProcess(["pegtube", *argv], code, out.getvalue(), err.getvalue())

@@ -11,15 +11,16 @@ from pathlib import Path
 
 import pytest
 
+from cli import pegtube_cli
 from pegtube.campaign import CampaignSpec, ResultStore, make_trials
 
 TINY = ["--trials", "2", "--strategies", "depth", "spiral", "--offset-frac", "0.1", "0.35",
         "--no-progress"]
 
 
-def cli(*args, timeout=600, **kw):
-    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, **kw)
+def cli(*args, fresh=False):
+    """In this process (a refusal, a report, a replay), or ``fresh`` for a campaign (its Dask workers)."""
+    return pegtube_cli(*args, fresh=fresh)
 
 
 def keys(path):
@@ -42,7 +43,7 @@ def test_trials_are_the_same_for_every_strategy_and_deterministic():
 
 def test_tiny_campaign_locally_then_report(tmp_path):
     out = tmp_path / "r.csv"
-    proc = cli("campaign", "--out", str(out), "--workers", "2", *TINY)
+    proc = cli("campaign", "--out", str(out), "--workers", "2", *TINY, fresh=True)
     assert proc.returncode == 0, proc.stderr
     assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
     rows = ResultStore(out).rows()
@@ -70,7 +71,7 @@ def test_tiny_campaign_locally_then_report(tmp_path):
     assert html.read_text().count("data:image/png;base64") == 3
     assert (tmp_path / "fig" / "success_vs_offset.png").stat().st_size > 10_000
     # an existing results file is never overwritten by accident
-    again = cli("campaign", "--out", str(out), *TINY)
+    again = cli("campaign", "--out", str(out), *TINY)  # refused before it starts
     assert again.returncode == 2 and "--resume" in again.stderr
     assert len(read_environments(out)) == 1  # a refused start records nothing
     assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
@@ -85,7 +86,7 @@ def test_campaign_on_a_dask_localcluster_over_tcp(tmp_path):
         addr = cluster.scheduler_address
         assert addr.startswith("tcp://127.0.0.1:")
         out = tmp_path / "d.csv"
-        proc = cli("campaign", "--out", str(out), "--scheduler", addr, *TINY)
+        proc = cli("campaign", "--out", str(out), "--scheduler", addr, *TINY, fresh=True)
         assert proc.returncode == 0, proc.stderr
     assert len(keys(out)) == 4 and len(set(keys(out))) == 4
 
@@ -106,7 +107,7 @@ def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
     before = out.read_text().splitlines()
     assert 3 <= len(before) < 7
     done_before = keys(out)
-    res = cli(*args, "--resume")
+    res = cli(*args, "--resume", fresh=True)
     assert res.returncode == 0, res.stderr
     after = keys(out)
     assert sorted(after) == [(i, "depth") for i in range(6)]  # none lost, none twice
@@ -121,7 +122,7 @@ def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
 def test_replaying_a_trial_gives_the_same_result(tmp_path):
     out = tmp_path / "p.csv"
     assert cli("campaign", "--out", str(out), "--trials", "1", "--strategies", "force", "--offset-frac",
-               "0.5", "--workers", "1", "--no-progress").returncode == 0
+               "0.5", "--workers", "1", "--no-progress", fresh=True).returncode == 0
     rep = cli("replay", str(out), "--trial", "0", "--strategy", "force", "--json")
     assert rep.returncode == 0, rep.stderr
     data = json.loads(rep.stdout)
@@ -235,7 +236,7 @@ def test_campaigns_have_a_search_budget_by_default_and_stored_specs_keep_theirs(
 def test_campaign_help_names_every_strategy():
     from pegtube.control.strategies import STRATEGIES
 
-    out = cli("campaign", "--help", timeout=60)
+    out = cli("campaign", "--help")
     line = " ".join(out.stdout.split())  # argparse wraps the help
     assert out.returncode == 0 and f"any of {' '.join(STRATEGIES)}" in line
 

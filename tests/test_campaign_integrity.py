@@ -9,17 +9,18 @@ import time
 
 import pytest
 
+from cli import pegtube_cli
 from pegtube.campaign import CampaignSpec, ResultStore
-from pegtube.campaign.store import lock_path, spec_path
+from pegtube.campaign.store import lock_path, read_environments, spec_path
 from pegtube.campaign.trial import COLUMNS
 from pegtube.errors import PegtubeError
 
 FAST = ["--strategies", "depth", "--offset-frac", "0.3", "--workers", "1", "--no-progress"]
 
 
-def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
+def cli(*args):
+    """In this process: every command here ends in a refusal or a report, before any trial runs."""
+    return pegtube_cli(*args)
 
 
 def popen(*args):
@@ -76,9 +77,11 @@ def test_a_second_writer_is_refused_fresh_or_resuming(tmp_path):
     out.write_text("\n".join(lines[:2]) + "\n")  # as if interrupted after one trial
     a = popen(*bigger)
     deadline = time.time() + 60
-    while time.time() < deadline and not lock_path(out).exists():
+    # a holds the lock once it has recorded its resume (the store starts under the lock; the lock
+    # file itself stays from the first writers above, so it tells nothing)
+    while time.time() < deadline and [e["started"] for e in read_environments(out)] != ["start", "resume"]:
         time.sleep(0.05)
-    time.sleep(0.5)
+    assert lock_path(out).exists() and a.poll() is None
     b = cli(*bigger)
     a.communicate(timeout=600)
     assert a.returncode == 0

@@ -1,11 +1,11 @@
 """``pegtube insert``, ``check`` and ``robot-files`` from the command line, with a cell file."""
 
 import json
-import subprocess
-import sys
 import textwrap
 
 import pytest
+
+from cli import pegtube_cli
 
 # one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist
 # loadgroup): here the dry runs (a paced peer, an F/T box on its own clock); the rest run anywhere
@@ -34,9 +34,10 @@ CELL = textwrap.dedent("""\
     """)
 
 
-def cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
+def cli(*args, fresh=False):
+    """In this process (what ends before a link connects: a bad flag, a bad cell file, the robot
+    files, a printed configuration), or ``fresh`` where a link connects and keeps time."""
+    return pegtube_cli(*args, fresh=fresh, timeout=300)
 
 
 def one_line_error(proc, needle, code=2):
@@ -69,18 +70,19 @@ def test_cell_file_errors_name_the_file_table_and_key(tmp_path, surface, needle)
 def test_insert_with_a_cell_file_dry_run_and_check(tmp_path):
     f = tmp_path / "cell.toml"
     f.write_text(CELL.format(surface="surface_z_mm = 0.0"))
-    proc = cli("insert", "--config", str(f), "--dry-run", "--json")
+    proc = cli("insert", "--config", str(f), "--dry-run", "--json", fresh=True)
     assert proc.returncode == 0, proc.stderr
     rec = json.loads(proc.stdout)
     assert rec["success"] and rec["evidence"]["proven"] and rec["extra"]["dry_run_truly_inserted"]
-    proc = cli("check", "--config", str(f), "--dry-run", "--jog", "--seconds", "1")
+    proc = cli("check", "--config", str(f), "--dry-run", "--jog", "--seconds", "1", fresh=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "check passed" in proc.stdout and "jog: the robot followed" in proc.stdout
     assert "force budget" in proc.stdout
 
 
 def test_check_link_errors_are_one_line():
-    f = cli("check", "--robot", "ur-rtde", "--host", "127.0.0.1", "--port", "1", *PARTS, "--surface-z", "0")
+    f = cli("check", "--robot", "ur-rtde", "--host", "127.0.0.1", "--port", "1", *PARTS, "--surface-z", "0",
+            fresh=True)
     one_line_error(f, "robot link failed: cannot reach the RTDE server", code=1)
 
 
@@ -111,13 +113,13 @@ def test_insert_and_check_with_an_external_ft_sensor_dry_run(tmp_path):
     f = tmp_path / "cell.toml"
     f.write_text(CELL.format(surface="surface_z_mm = 0.0")
                  + '\n[ft]\nkind = "ati"\nhost = "127.0.0.1"\nrate_hz = 1000.0\n')
-    proc = cli("insert", "--config", str(f), "--dry-run", "--json")
+    proc = cli("insert", "--config", str(f), "--dry-run", "--json", fresh=True)
     assert proc.returncode == 0, proc.stderr
     rec = json.loads(proc.stdout)
     assert rec["success"] and rec["evidence"]["proven"] and rec["extra"]["dry_run_truly_inserted"]
     proc = cli("check", "--robot", "ur-rtde", "--host", "127.0.0.1", *PARTS, "--surface-z", "0",
                "--dry-run", "--ft", "onrobot", "--ft-host", "127.0.0.1", "--ft-counts-per-force", "1000",
-               "--ft-counts-per-torque", "100000", "--seconds", "1")
+               "--ft-counts-per-torque", "100000", "--seconds", "1", fresh=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "check passed" in proc.stdout and "link: ft           onrobot" in proc.stdout
 

@@ -37,6 +37,8 @@ def test_choice_of_backend():
 
 
 def run_simulate(tmp_path, env_gl):
+    """A fresh process (the backend is chosen before MuJoCo loads); the fast preset's shorter
+    episode, as the backend is all these tests are about."""
     import os
 
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
@@ -45,9 +47,9 @@ def run_simulate(tmp_path, env_gl):
     out = {k: tmp_path / f"{env_gl}.{k}" for k in ("mp4", "png", "json")}
     proc = subprocess.run([sys.executable, "-m", "pegtube.cli", "simulate", "--peg-radius", "9.42",
                            "--inner-radius", "9.70", "--outer-radius", "12.65", "--tilt", "7.5", "--offset",
-                           "-5", "-3", "--video", str(out["mp4"]), "--video-fps", "4", "--plot",
-                           str(out["png"]), "--save", str(out["json"]), "--json"], capture_output=True,
-                          text=True, timeout=300, env=env)
+                           "-5", "-3", "--preset", "fast", "--video", str(out["mp4"]), "--video-fps", "4",
+                           "--plot", str(out["png"]), "--save", str(out["json"]), "--json"],
+                          capture_output=True, text=True, timeout=300, env=env)
     return proc, out
 
 

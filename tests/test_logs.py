@@ -26,6 +26,7 @@ rosbags = pytest.importorskip("rosbags")
 from rosbags.highlevel import AnyReader  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+from cli import pegtube_cli  # noqa: E402
 from pegtube.control.robot import ToolPose  # noqa: E402
 from pegtube.demo import PAPER_OFFSET_MM, PAPER_PEG, PAPER_TILT_DEG, PAPER_TUBE  # noqa: E402
 from pegtube.errors import PegtubeError  # noqa: E402
@@ -284,12 +285,10 @@ def test_cli_logs_and_bad_log_paths_are_one_line_errors(tmp_path):
              "--offset", "2", "1"]
     bad_paths = ((tmp_path / "x.txt", "ending in .mcap"), (tmp_path / "no" / "x.mcap", "does not exist"))
     for bad, needle in bad_paths:
-        p = subprocess.run([sys.executable, "-m", "pegtube.cli", "simulate", *parts, "--log", str(bad)],
-                           capture_output=True, text=True, timeout=120)
+        p = pegtube_cli("simulate", *parts, "--log", str(bad))
         assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr
     out = tmp_path / "sim.mcap"
-    p = subprocess.run([sys.executable, "-m", "pegtube.cli", "simulate", *parts, "--log", str(out), "--json"],
-                       capture_output=True, text=True, timeout=300, env={**os.environ, "MUJOCO_GL": "egl"})
+    p = pegtube_cli("simulate", *parts, "--log", str(out), "--json")
     assert p.returncode == 0, p.stderr
     assert f"written {out}" in p.stderr
     msgs, _ = read(out)
@@ -338,15 +337,13 @@ def test_report_draws_an_episode_from_its_log_as_from_the_result(logged, tmp_pat
     res.save(tmp_path / "episode.json")
     for source in (logged_path(logged), tmp_path / "episode.json"):  # the log, and the saved result
         png = tmp_path / f"from_{source.suffix[1:]}.png"
-        p = subprocess.run([sys.executable, "-m", "pegtube.cli", "report", str(source), "--plot", str(png)],
-                           capture_output=True, text=True, timeout=120)
+        p = pegtube_cli("report", str(source), "--plot", str(png))
         assert p.returncode == 0, p.stderr
         assert "inserted after" in p.stdout
         # the same figure, pixel for pixel, as the one drawn from the episode itself
         np.testing.assert_array_equal(matplotlib.image.imread(png),
                                       matplotlib.image.imread(tmp_path / "direct.png"))
-    p = subprocess.run([sys.executable, "-m", "pegtube.cli", "report", str(logged_path(logged))],
-                       capture_output=True, text=True, timeout=120)
+    p = pegtube_cli("report", str(logged_path(logged)))
     assert p.returncode == 2 and "give --plot" in p.stderr
 
 

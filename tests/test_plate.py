@@ -5,22 +5,21 @@ The exact geometry of a plate is checked against the brute-force reference in
 """
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 import pegtube as pt
+from cli import pegtube_cli
 from pegtube.campaign import CampaignSpec, ResultStore, make_trials
 
 PEG, PLATE = pt.Peg(9.42), pt.Tube.plate(9.70, 40.0)
 PARTS = ["--peg-radius", "9.42", "--inner-radius", "9.70", "--plate"]
 
 
-def cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
+def cli(*args, fresh=False):
+    """In this process, or ``fresh`` for a campaign (its Dask workers)."""
+    return pegtube_cli(*args, fresh=fresh)
 
 
 @pytest.mark.parametrize("frac", [0.3, 1.0, 1.5])
@@ -75,7 +74,7 @@ def test_a_plate_campaign_stores_inf_and_reports(tmp_path):
     out = tmp_path / "plate.csv"
     p = cli("campaign", "--out", str(out), "--plate", "--trials", "2", "--strategies", "depth",
             "--peg-radius", "9.42", "--inner-radius", "9.70", "--offset-frac", "1.1", "1.4",
-            "--workers", "1", "--no-progress", timeout=600)
+            "--workers", "1", "--no-progress", fresh=True)
     assert p.returncode == 0, p.stderr
     rows = ResultStore(out).rows()
     assert len(rows) == 2 and all(r["outer_radius_mm"] == float("inf") for r in rows)

@@ -11,14 +11,16 @@ from pathlib import Path
 
 import pytest
 
+from cli import pegtube_cli
 from pegtube.campaign.compare import TOLERANCES, compare_rows, identical, version_differences
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                          timeout=600)
+def cli(*args, fresh=False):
+    """In this process (a replay is one episode, the same in any process), or ``fresh`` for a
+    campaign (its Dask workers)."""
+    return pegtube_cli(*args, fresh=fresh)
 
 
 def test_the_installed_versions_are_the_lock():
@@ -76,7 +78,7 @@ def test_version_differences_name_the_package():
 def stored(tmp_path_factory):
     out = tmp_path_factory.mktemp("campaign") / "one.csv"
     proc = cli("campaign", "--out", str(out), "--trials", "1", "--strategies", "force", "--offset-frac",
-               "0.5", "--workers", "1", "--no-progress")
+               "0.5", "--workers", "1", "--no-progress", fresh=True)
     assert proc.returncode == 0, proc.stderr
     return out
 
