@@ -7,7 +7,7 @@ import pytest
 
 from cli import pegtube_cli
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist
 # loadgroup): here the dry runs (a paced peer, an F/T box on its own clock); the rest run anywhere
 wall_clock = pytest.mark.xdist_group("realtime")
 

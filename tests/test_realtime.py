@@ -13,7 +13,7 @@ from pegtube.control import InsertionConfig, InsertionController
 from pegtube.control.realtime import LoopStats, LoopTimer
 from pegtube.errors import PegtubeError
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("realtime")
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)

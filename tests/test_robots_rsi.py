@@ -25,7 +25,7 @@ from pegtube.robots.robot_files import krl_program, rsi_ethernet_config
 from pegtube.sim import CellConfig, SimCell
 from pegtube.sim.peers import RsiControllerEmulator
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist loadgroup)
 # the controller's emulator is a thread of this process: at the priority a KRC's real-time OS gives
 pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime")]
 

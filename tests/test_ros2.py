@@ -24,7 +24,7 @@ from pegtube.control import InsertionConfig, InsertionController, ToolPose
 from pegtube.robots import GuardLimits
 from pegtube.robots.ros2 import Ros2Config, Ros2Robot, fill_pose_msg, tool_pose_from_msg
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("realtime")
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)

@@ -23,7 +23,7 @@ from pegtube.sensors import (
 from pegtube.sim.peers import RdtSensorEmulator, sim_source
 
 # the box emulator is a thread of this process: at the priority a device with its own CPU has
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist loadgroup)
 pytestmark = [pytest.mark.usefixtures("realtime_harness"), pytest.mark.xdist_group("realtime"),
               pytest.mark.host_clock]
 

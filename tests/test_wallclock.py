@@ -18,7 +18,7 @@ import pytest
 from pegtube.control.realtime import LATE_PERIODS
 from pegtube.sim.wallclock import run_wallclock, unexplained_gaps
 
-# one worker runs every test that keeps a wall clock, one after another (make test: -n 2 --dist loadgroup)
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist loadgroup)
 pytestmark = pytest.mark.xdist_group("realtime")
 
 PARTS = """
