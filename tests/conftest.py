@@ -1,5 +1,6 @@
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -76,6 +77,26 @@ def pytest_collection_modifyitems(items):
             item.add_marker(pytest.mark.host_clock)
 
 
+#: before running a disturbed test again, wait at most this long for a second in which no vCPU lost
+#: HOST_STALL_S (steal comes in stretches of minutes here: three attempts in a row can fall in one)
+HOST_QUIET_WAIT_S = 30.0
+
+
+def _wait_for_a_quiet_host() -> float:
+    """Wait (up to HOST_QUIET_WAIT_S) for a second in which no vCPU lost HOST_STALL_S; the time waited."""
+    from pegtube.sim.wallclock import _steal_ticks
+
+    tick_s = 1.0 / os.sysconf("SC_CLK_TCK")
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < HOST_QUIET_WAIT_S:
+        a = _steal_ticks()
+        time.sleep(HOST_WINDOW_S)
+        b = _steal_ticks()
+        if a is None or b is None or max(y - x for x, y in zip(a, b, strict=True)) * tick_s < HOST_STALL_S:
+            break
+    return time.monotonic() - t0
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_runtest_protocol(item, nextitem):
     """Run a ``host_clock`` test again when it failed while the host took the CPU.
@@ -87,7 +108,8 @@ def pytest_runtest_protocol(item, nextitem):
     which a device with a CPU of its own would not cause. The stolen time is measured during each
     attempt (``pegtube.sim.wallclock.StolenTime``); an attempt that fails while no vCPU lost
     HOST_STALL_S in a HOST_WINDOW_S stretch is reported at once, and no check of the test is
-    changed. Every test run again is listed at the end of the run with what the host took.
+    changed. A disturbed attempt is run again once the host has had a quiet second (or after
+    HOST_QUIET_WAIT_S). Every test run again is listed at the end of the run with what the host took.
     """
     if item.get_closest_marker("host_clock") is None:
         return None
@@ -108,8 +130,10 @@ def pytest_runtest_protocol(item, nextitem):
                                                  f"({max(host.total_s(), default=0.0):.2f} s in all)"))
         if not failed or burst < HOST_STALL_S or attempt == HOST_CLOCK_ATTEMPTS:
             break
+        waited = _wait_for_a_quiet_host()
         reruns.append(("host_rerun", f"{item.nodeid}: attempt {attempt} failed while one vCPU lost "
-                                     f"{burst:.2f} s in {HOST_WINDOW_S:g} s"))
+                                     f"{burst:.2f} s in {HOST_WINDOW_S:g} s (then waited {waited:.0f} s "
+                                     "for a quiet second)"))
         item._initrequest()  # fresh fixtures for the next attempt
     for r in reports:
         if r.when == "call":
