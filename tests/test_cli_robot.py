@@ -1,6 +1,7 @@
 """``pegtube insert``, ``check`` and ``robot-files`` from the command line, with a cell file."""
 
 import json
+import os
 import textwrap
 
 import pytest
@@ -34,10 +35,11 @@ CELL = textwrap.dedent("""\
     """)
 
 
-def cli(*args, fresh=False):
+def cli(*args, fresh=False, env=None):
     """In this process (what ends before a link connects: a bad flag, a bad cell file, the robot
-    files, a printed configuration), or ``fresh`` where a link connects and keeps time."""
-    return pegtube_cli(*args, fresh=fresh, timeout=300)
+    files, a printed configuration), or ``fresh`` (or with ``env``) where a link connects and keeps
+    time."""
+    return pegtube_cli(*args, fresh=fresh, timeout=300, env=env)
 
 
 def one_line_error(proc, needle, code=2):
@@ -66,12 +68,15 @@ def test_cell_file_errors_name_the_file_table_and_key(tmp_path, surface, needle)
     assert str(f) in proc.stderr
 
 
-@wall_clock
-def test_insert_with_a_cell_file_dry_run_and_check(tmp_path):
+def test_insert_with_a_cell_file_dry_run_and_check(tmp_path):  # lock-step: on any worker
+    """The first dry run after an install (an empty numba cache): the simulated controller waits
+    0.5 s for each answer, and the descent's first kernel once compiled for seconds inside the
+    loop; everything is loaded before the link connects."""
     f = tmp_path / "cell.toml"
     f.write_text(CELL.format(surface="surface_z_mm = 0.0"))
-    proc = cli("insert", "--config", str(f), "--dry-run", "--json", fresh=True)
-    assert proc.returncode == 0, proc.stderr
+    proc = cli("insert", "--config", str(f), "--dry-run", "--json",
+               env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "empty-numba-cache")})
+    assert proc.returncode == 0, proc.stderr + proc.stdout[-600:]
     rec = json.loads(proc.stdout)
     assert rec["success"] and rec["evidence"]["proven"] and rec["extra"]["dry_run_truly_inserted"]
     proc = cli("check", "--config", str(f), "--dry-run", "--jog", "--seconds", "1", fresh=True)
@@ -109,9 +114,10 @@ def test_robot_files(tmp_path):
 @wall_clock
 @pytest.mark.slow
 def test_insert_and_check_with_an_external_ft_sensor_dry_run(tmp_path):
-    """With ``[ft]`` the force comes only from the (emulated) Net F/T box, read back through pynetft."""
+    """With ``[ft]`` the force comes only from the (emulated) Net F/T box, read back through pynetft
+    (the fast preset: the box streams on the wall clock, and its shorter episode proves the same)."""
     f = tmp_path / "cell.toml"
-    f.write_text(CELL.format(surface="surface_z_mm = 0.0")
+    f.write_text(CELL.format(surface='surface_z_mm = 0.0\npreset = "fast"')
                  + '\n[ft]\nkind = "ati"\nhost = "127.0.0.1"\nrate_hz = 1000.0\n')
     proc = cli("insert", "--config", str(f), "--dry-run", "--json", fresh=True)
     assert proc.returncode == 0, proc.stderr

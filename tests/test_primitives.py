@@ -9,6 +9,7 @@ commanded pose.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -280,3 +281,41 @@ def test_walls_at_the_clearance_prove_the_insertion():
     proof = drive(m, verify_walls(m, 30.0), world)
     assert proof.ok and not proof.missing
     assert proof.span_mm == pytest.approx(2 * clearance, abs=0.1)
+
+
+class CuttingLink(FakeRobot):
+    """A robot link whose guard cuts every set-point step to 0.5 mm and 0.5 deg a cycle."""
+
+    step_limits = (0.5, 0.5)
+
+
+@pytest.mark.parametrize("turn_deg_s,dx_mm,cycles", [(20.0, 30.0, 60), (90.0, 1.0, 15)])
+def test_a_free_move_goes_no_faster_than_the_link_passes_and_gets_there(turn_deg_s, dx_mm, cycles):
+    """The fast preset's 90 deg/s approach turn through a KUKA RSI link (0.5 deg a 12 ms cycle,
+    41.7 deg/s) once lagged its own commands until the tracking check stopped it: each step now
+    fits through the link, and the move still ends at its target."""
+    from pegtube.control.primitives.move import move_to
+
+    m = Motions(CuttingLink(PEG, TUBE, (0.0, 0.0, 3.0)), PEG, TUBE, CFG)
+    m.start_episode()
+    m.cycle.cmd = m.cycle.last = start = ToolPose(0.0, 0.0, 20.0, 0.0, 0.0)
+    target = ToolPose(dx_mm, 0.0, 20.0, 7.5, 0.0)
+    sent = [start]
+    drive(m, move_to(m, target, turn_speed_deg_s=turn_deg_s, speed_mm_s=100.0),
+          lambda k, p: sent.append(p) or reading(p))
+    steps = [math.dist((a.x_mm, a.y_mm, a.z_mm), (b.x_mm, b.y_mm, b.z_mm))
+             for a, b in itertools.pairwise(sent)]
+    turns = [abs(b.tilt_deg - a.tilt_deg) for a, b in itertools.pairwise(sent)]
+    assert max(steps) <= 0.5 + 1e-9 and max(turns) <= 0.5 + 1e-9
+    # 100 mm/s became 41.7 mm/s (0.5 mm a cycle), 90 deg/s 41.7 deg/s: 60 cycles for 30 mm, 15 for 7.5 deg
+    end = sent[-1]
+    assert (end.x_mm, end.z_mm, end.tilt_deg) == pytest.approx((dx_mm, 20.0, 7.5), abs=1e-12)
+    assert len(sent) - 1 == cycles
+    said = [line for line in m.res.log if "the most the link passes" in line]
+    assert len(said) == 1 and "not 100 mm/s" in said[0]
+    m = episode(start=(0.0, 0.0, 20.0, 0.0, 0.0))  # the simulated cell cuts nothing: as planned
+    sent = [m.cycle.cmd]
+    drive(m, move_to(m, target, turn_speed_deg_s=turn_deg_s, speed_mm_s=100.0),
+          lambda k, p: sent.append(p) or reading(p))
+    assert len(sent) - 1 == math.ceil(max(dx_mm / 100.0, 7.5 / turn_deg_s) / 0.012 - 1e-9)
+    assert not [line for line in m.res.log if "the most the link passes" in line]

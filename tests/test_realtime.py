@@ -13,8 +13,9 @@ from pegtube.control import InsertionConfig, InsertionController
 from pegtube.control.realtime import LoopStats, LoopTimer
 from pegtube.errors import PegtubeError
 
-# one worker runs every test that keeps a wall clock, one after another (make test: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("realtime")
+# one worker runs every test that keeps a wall clock, one after another (make test: --dist
+# loadgroup); the rest here (a fresh process's kernels, schedulers, exit statuses) run anywhere
+wall_clock = pytest.mark.xdist_group("realtime")
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 
@@ -71,6 +72,7 @@ def test_the_timer_sees_a_garbage_collection():
     assert t.stop().gc_collections == s.gc_collections  # stopped: no longer counting
 
 
+@wall_clock
 def test_every_episode_result_carries_the_loops_figures():
     from fakes import FakeRobot
 
@@ -114,6 +116,7 @@ def _refuse(text):
     raise PegtubeError(text)
 
 
+@wall_clock
 def test_long_work_runs_off_the_loop_while_the_robot_is_held():
     """On a robot on its own clock, work of 0.3 s goes to the worker process while every cycle
     commands the hold; the answer, or the exception, comes back as if the call were local."""

@@ -351,10 +351,10 @@ def say(args: argparse.Namespace, msg: str) -> None:
 
 
 def prepare_link(cell: Any, args: argparse.Namespace) -> None:
-    """Load everything the episode runs before the link connects (a robot on its own clock is
-    answered every cycle from then on); a lock-step dry run's clock waits, nothing to prepare."""
-    if args.dry_run and cell.ft is None:
-        return
+    """Load everything the episode runs before the link connects: a robot on its own clock is
+    answered every cycle from then on, and even a lock-step dry run's simulated controller waits
+    only 0.5 s for an answer, as a controller would (on an empty numba cache, the first run after
+    an install, the descent's first kernel compiled for seconds there and the peer broke off)."""
     from pegtube.control.warmup import prepare
 
     say(args, "loading the numeric kernels and the off-loop worker before connecting")

@@ -39,7 +39,7 @@ from pegtube.control.phase import AFTER_SEARCH, PHASE_IDS, Phase
 from pegtube.control.reading import TRACE_KEYS, Reading
 from pegtube.control.realtime import LoopTimer
 from pegtube.control.record import NO_RECORDER, Recorder
-from pegtube.control.robot import Robot, ToolPose, rot_from_tool, waits_for_controller
+from pegtube.control.robot import Robot, ToolPose, link_step_limits, rot_from_tool, waits_for_controller
 from pegtube.control.safety import (
     ClockMonitor,
     CommandLimits,
@@ -81,6 +81,9 @@ class Cycle:
         self.period_s = float(period)
         #: the robot's clock waits for us (a simulator): long work is done in place, else off the loop
         self.in_place = waits_for_controller(robot)
+        #: the most a set-point may change in one cycle on this robot (its link's guard cuts more);
+        #: read again at each episode's start (a link knows it once connected)
+        self.max_step_mm, self.max_step_deg = link_step_limits(robot)
         self._log_cb = log
         #: what every cycle and event is told to (an episode log); it never makes the loop wait
         self.recorder: Recorder = NO_RECORDER
@@ -111,6 +114,7 @@ class Cycle:
         self.wrench_age = WrenchAge(s.max_wrench_age_s, self.period_s)
         self.t_start_s = self.robot_time()
         self.search_budget = SearchBudget(self.cfg.max_search_time_s, self.t_start_s, AFTER_SEARCH)
+        self.max_step_mm, self.max_step_deg = link_step_limits(self.robot)
         start = self.robot.read_pose()
         check_pose_finite(start, "start pose")
         self.start_pose = start

@@ -145,6 +145,18 @@ def waits_for_controller(robot: object) -> bool:
     return bool(getattr(robot, "simulated_time", False))
 
 
+def link_step_limits(robot: object) -> tuple[float, float]:
+    """The largest set-point step a robot link passes in one cycle: (travel [mm], turn of the
+    tool axis [deg]). A link's guard cuts every longer step to that (its ``step_limits``), and a
+    motion planned faster would lag its own commands until the tracking check stopped it (the
+    fast preset's 90 deg/s approach turn through a KUKA RSI link at 0.5 deg a 12 ms cycle); the
+    motions go no faster. (inf, inf) for a robot that cuts nothing (the simulated cell)."""
+    limits = getattr(robot, "step_limits", None)
+    if limits is None:
+        return math.inf, math.inf
+    return float(limits[0]), float(limits[1])
+
+
 def rot_from_tool(tilt_deg: float, azimuth_deg: float) -> np.ndarray:
     """pegtube's tool orientation: R = Rz(az) Ry(tilt) Rz(-az), no spin about the peg axis."""
     t, p = math.radians(tilt_deg), math.radians(azimuth_deg)

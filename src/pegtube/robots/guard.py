@@ -142,6 +142,11 @@ class LinkGuard:
         self.tracking = TrackingMonitor(limits.track_tol_mm, limits.track_tol_deg, lag, count)
         self.tracking.reset(start)
 
+    @property
+    def step_limits(self) -> tuple[float, float]:
+        """The largest set-point step sent in one cycle: (travel [mm], turn of the tool axis [deg])."""
+        return self.step_mm, self.lim.max_step_deg
+
     def check_target(self, pose: ToolPose) -> None:
         """Refuse a target that is non-finite, too tilted or outside the workspace box."""
         lim = self.lim

@@ -405,6 +405,13 @@ class RsiRobot:
                                 " in the KRL program")
         return self
 
+    @property
+    def step_limits(self) -> tuple[float, float] | None:
+        """The largest step the link sends in one cycle (mm, deg), once connected (see
+        :func:`pegtube.control.robot.link_step_limits`)."""
+        guard = getattr(self, "_guard", None)
+        return guard.step_limits if guard is not None else None
+
     def __enter__(self) -> RsiRobot:
         return self
 

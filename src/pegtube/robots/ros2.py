@@ -388,6 +388,13 @@ class Ros2Robot:
             self._exec.spin_once(timeout_sec=min(left, 0.05))
         self._raise_bad()
 
+    @property
+    def step_limits(self) -> tuple[float, float] | None:
+        """The largest step the link sends in one cycle (mm, deg), once connected (see
+        :func:`pegtube.control.robot.link_step_limits`)."""
+        guard = getattr(self, "_guard", None)
+        return guard.step_limits if guard is not None else None
+
     # --- Robot protocol ----------------------------------------------------------------------
     @property
     def period_s(self) -> float:

@@ -389,6 +389,13 @@ class RtdeRobot:
                                 "check that the pegtube URScript runs and the TCP is the peg's cap centre")
         self._connected = True
 
+    @property
+    def step_limits(self) -> tuple[float, float] | None:
+        """The largest step the link sends in one cycle (mm, deg), once connected (see
+        :func:`pegtube.control.robot.link_step_limits`)."""
+        guard = getattr(self, "_guard", None)
+        return guard.step_limits if guard is not None else None
+
     def close(self) -> None:
         """Pause the stream and close (the URScript's watchdog then stops the arm)."""
         if self._closed:

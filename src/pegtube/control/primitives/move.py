@@ -32,13 +32,23 @@ def move_to(m: Episode, target: ToolPose, turn_speed_deg_s: float = 20.0, guarde
     if p.tilt_deg < 1e-6:  # upright, the azimuth means nothing: turn from the target's own
         p = p.moved(azimuth_deg=target.azimuth_deg)
     v_fast = speed_mm_s or cfg.move_speed_mm_s
+    v_slow = cfg.descent_speed_mm_s
     dist = math.dist((p.x_mm, p.y_mm, p.z_mm), (target.x_mm, target.y_mm, target.z_mm))
     daz = (target.azimuth_deg - p.azimuth_deg + 180.0) % 360.0 - 180.0
     dtilt = target.tilt_deg - p.tilt_deg
     # how far the tool axis turns: the tilt change, the azimuth swing at the smaller tilt
     turn = max(abs(dtilt), abs(daz) * math.sin(math.radians(min(p.tilt_deg, target.tilt_deg))),
                axis_angle_deg(p, target))
-    nominal = max(dist / min(v_fast, cfg.descent_speed_mm_s), turn / turn_speed_deg_s, c.period_s)
+    # no faster than the robot's link passes a set-point: its guard would cut the step, and the
+    # robot lag the plan until the tracking check stopped it
+    link_mm_s, link_deg_s = c.max_step_mm / c.period_s, c.max_step_deg / c.period_s
+    if (dist > 1e-12 and v_fast > link_mm_s) or (turn > 1e-12 and turn_speed_deg_s > link_deg_s):
+        c.log(f"free move at up to {min(v_fast, link_mm_s):g} mm/s and {min(turn_speed_deg_s, link_deg_s):g} "
+              f"deg/s, the most the link passes ({c.max_step_mm:g} mm and {c.max_step_deg:g} deg a "
+              f"{1e3 * c.period_s:g} ms cycle), not {v_fast:g} mm/s and {turn_speed_deg_s:g} deg/s")
+    v_fast, v_slow = min(v_fast, link_mm_s), min(v_slow, link_mm_s)
+    turn_speed_deg_s = min(turn_speed_deg_s, link_deg_s)
+    nominal = max(dist / min(v_fast, v_slow), turn / turn_speed_deg_s, c.period_s)
     t_end = c.time_budget(nominal)
     s, touching = 0.0, 0
     r_sin = m.peg.radius_mm
@@ -48,7 +58,7 @@ def move_to(m: Episode, target: ToolPose, turn_speed_deg_s: float = 20.0, guarde
     while s < 1.0 - 1e-12:
         low = p.z_mm + (target.z_mm - p.z_mm) * s - r_sin * math.sin(math.radians(
             max(p.tilt_deg, target.tilt_deg)))
-        v = v_fast if low > m.slow_top_z() or target.z_mm >= p.z_mm else cfg.descent_speed_mm_s
+        v = v_fast if low > m.slow_top_z() or target.z_mm >= p.z_mm else v_slow
         ds = 1.0 - s
         if dist > 1e-12:
             ds = min(ds, v * c.period_s / dist)
