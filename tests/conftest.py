@@ -65,7 +65,7 @@ def pytest_terminal_summary(terminalreporter):
 #: 0.5-0.8 s of each vCPU in one later 20 s episode, with a 207 ms stall of the simulated controller
 HOST_STALL_S = 0.03
 HOST_WINDOW_S = 1.0
-HOST_CLOCK_ATTEMPTS = 3
+HOST_CLOCK_ATTEMPTS = 4
 
 
 def pytest_collection_modifyitems(items):
@@ -77,23 +77,27 @@ def pytest_collection_modifyitems(items):
             item.add_marker(pytest.mark.host_clock)
 
 
-#: before running a disturbed test again, wait at most this long for a second in which no vCPU lost
-#: HOST_STALL_S (steal comes in stretches of minutes here: three attempts in a row can fall in one)
-HOST_QUIET_WAIT_S = 30.0
+#: before running a disturbed test again, wait at most HOST_QUIET_WAIT_S for HOST_QUIET_SECONDS
+#: seconds in a row in which no vCPU lost HOST_STALL_S (steal comes in stretches of minutes here,
+#: with quiet seconds between bursts: three attempts in a row fell in one)
+HOST_QUIET_WAIT_S = 60.0
+HOST_QUIET_SECONDS = 3
 
 
 def _wait_for_a_quiet_host() -> float:
-    """Wait (up to HOST_QUIET_WAIT_S) for a second in which no vCPU lost HOST_STALL_S; the time waited."""
+    """Wait (up to HOST_QUIET_WAIT_S) for HOST_QUIET_SECONDS quiet seconds in a row; the time waited."""
     from pegtube.sim.wallclock import _steal_ticks
 
     tick_s = 1.0 / os.sysconf("SC_CLK_TCK")
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < HOST_QUIET_WAIT_S:
+    t0, quiet = time.monotonic(), 0
+    while time.monotonic() - t0 < HOST_QUIET_WAIT_S and quiet < HOST_QUIET_SECONDS:
         a = _steal_ticks()
         time.sleep(HOST_WINDOW_S)
         b = _steal_ticks()
-        if a is None or b is None or max(y - x for x, y in zip(a, b, strict=True)) * tick_s < HOST_STALL_S:
+        if a is None or b is None:
             break
+        lost = max(y - x for x, y in zip(a, b, strict=True)) * tick_s
+        quiet = quiet + 1 if lost < HOST_STALL_S else 0
     return time.monotonic() - t0
 
 
@@ -108,8 +112,9 @@ def pytest_runtest_protocol(item, nextitem):
     which a device with a CPU of its own would not cause. The stolen time is measured during each
     attempt (``pegtube.sim.wallclock.StolenTime``); an attempt that fails while no vCPU lost
     HOST_STALL_S in a HOST_WINDOW_S stretch is reported at once, and no check of the test is
-    changed. A disturbed attempt is run again once the host has had a quiet second (or after
-    HOST_QUIET_WAIT_S). Every test run again is listed at the end of the run with what the host took.
+    changed. A disturbed attempt is run again once the host has had HOST_QUIET_SECONDS quiet
+    seconds in a row (or after HOST_QUIET_WAIT_S). Every test run again is listed at the end of
+    the run with what the host took.
     """
     if item.get_closest_marker("host_clock") is None:
         return None
@@ -133,7 +138,7 @@ def pytest_runtest_protocol(item, nextitem):
         waited = _wait_for_a_quiet_host()
         reruns.append(("host_rerun", f"{item.nodeid}: attempt {attempt} failed while one vCPU lost "
                                      f"{burst:.2f} s in {HOST_WINDOW_S:g} s (then waited {waited:.0f} s "
-                                     "for a quiet second)"))
+                                     "for quiet seconds)"))
         item._initrequest()  # fresh fixtures for the next attempt
     for r in reports:
         if r.when == "call":
