@@ -169,6 +169,23 @@ def test_samples_keep_coming_after_a_bias_restarts_the_sequence(box, backend):
         assert after.sequence < before and s.stats.restarts >= 1
 
 
+def test_a_stream_numbered_anew_after_a_start_request_is_one_restart_whatever_comes_first():
+    """After a bias through pynetft (the start request sent again) the box numbers from 1. Whether
+    a record of the old stream still arrives first or not, that is one restart and every new sample
+    is taken (CI once saw the new stream's first record come first: no restart was counted)."""
+    from pegtube.sensors.netft import FtSensor
+
+    for in_flight in ([], [509, 510]):  # the old stream's records on their way, or none
+        s = FtSensor(FtSensorConfig(host="127.0.0.1", filter_cutoff_hz=None))
+        for seq in range(400, 509):
+            s._sample(seq, 0, LOAD)
+        s._restarted()
+        for seq in [*in_flight, 1, 2, 3]:
+            s._sample(seq, 0, LOAD)
+        assert (s.stats.restarts, s.stats.lost, s._latest.seq) == (1, 0, 3), in_flight
+        assert s._latest.n == 109 + len(in_flight) + 3  # none dropped
+
+
 @pytest.mark.slow
 def test_a_box_falling_silent_mid_episode_is_a_sensor_fault():
     cell, paced, em = _cell_and_box()

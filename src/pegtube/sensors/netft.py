@@ -209,6 +209,7 @@ class FtSensor:
         if self._lp is not None:  # compile (or load) the filter now, not in the stream's first callback
             LowPass(cfg.filter_cutoff_hz or 1.0, cfg.rate_hz)(np.zeros((1, 6)))
         self._prev_seq: int | None = None
+        self._restart_from: int | None = None  # the last number before a start request was re-sent
 
     def _sample(self, seq: int, status: int, wrench: np.ndarray, counts: tuple[int, ...] = ()) -> None:
         """One sample from the stream (receiver thread): checks, filter, keep it as the newest."""
@@ -218,6 +219,10 @@ class FtSensor:
         if status:
             self._fail(f"the sensor reports status {status_text(status)}")
             return
+        if self._prev_seq is None and self._restart_from is not None:
+            if (self._restart_from - seq) % 2**32 < 2**31:  # not past the old stream: numbered anew
+                st.restarts += 1
+            self._restart_from = None
         if self._prev_seq is not None:
             gap = (seq - self._prev_seq - 1) % 2**32
             back = (self._prev_seq - seq) % 2**32
@@ -300,8 +305,9 @@ class FtSensor:
 
     def _restarted(self) -> None:
         """The stream starts again (a bias re-sends the start request): the box may count its
-        sequence from anew, so the next sample is not compared with the last."""
-        self._prev_seq = None
+        sequence from anew, so the next sample is not compared with the last (a restart counts if
+        it does not follow on)."""
+        self._restart_from, self._prev_seq = self._prev_seq, None
 
     def _check_box_calibration(self) -> None:
         """ATI: with configured counts, compare them with the box's own netftapi2.xml when it serves
