@@ -36,21 +36,19 @@ def pytest_terminal_summary(terminalreporter):
     """The wall-clock episodes' loop figures at the end of every run (CI's log included), so the
     real-time claims in docs/realtime.md can be checked against each host the suite ran on. The
     tests record them with ``record_property("loop", ...)``; xdist carries them over."""
-    reports = terminalreporter.stats.get("passed", []) + terminalreporter.stats.get("failed", [])
+    reports = [rep for key in ("passed", "failed", "error") for rep in terminalreporter.stats.get(key, [])]
     lines = [value for rep in reports if rep.when == "call"
              for name, value in rep.user_properties if name == "loop"]
     if lines:
         terminalreporter.section("control loops against controllers on their own clock")
         for line in sorted(lines):
             terminalreporter.line(line)
-    reruns = [value for rep in reports if rep.when == "call"
-              for name, value in rep.user_properties if name == "host_rerun"]
+    reruns = [value for rep in reports for name, value in rep.user_properties if name == "host_rerun"]
     refused = {value for rep in reports for name, value in rep.user_properties if name == "realtime_refused"}
     if refused:
         terminalreporter.section("real-time priority refused")
         terminalreporter.line("\n".join(sorted(refused)))
-    timed = [value for rep in reports if rep.when == "call"
-             for name, value in rep.user_properties if name == "host_clock"]
+    timed = [value for rep in reports for name, value in rep.user_properties if name == "host_clock"]
     if timed:
         terminalreporter.section("wall-clock tests run again because the host took a vCPU")
         terminalreporter.line(f"{len(reruns)} attempt(s) run again, of {len(timed)} tests on the wall clock")
@@ -140,9 +138,10 @@ def pytest_runtest_protocol(item, nextitem):
                                      f"{burst:.2f} s in {HOST_WINDOW_S:g} s (then waited {waited:.0f} s "
                                      "for quiet seconds)"))
         item._initrequest()  # fresh fixtures for the next attempt
+    # what the summary counts goes with the call's report, or the last one (a failed set-up has no call)
+    last = next((r for r in reports if r.when == "call"), reports[-1])
+    last.user_properties = [*last.user_properties, ("host_clock", attempt), *reruns]
     for r in reports:
-        if r.when == "call":
-            r.user_properties = [*r.user_properties, ("host_clock", attempt), *reruns]
         item.ihook.pytest_runtest_logreport(report=r)
     item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
     return True

@@ -11,7 +11,7 @@ import pytest
 
 from cli import pegtube_cli
 from pegtube.campaign import CampaignSpec, ResultStore
-from pegtube.campaign.store import lock_path, read_environments, spec_path
+from pegtube.campaign.store import read_environments, spec_path
 from pegtube.campaign.trial import COLUMNS
 from pegtube.errors import PegtubeError
 
@@ -81,7 +81,7 @@ def test_a_second_writer_is_refused_fresh_or_resuming(tmp_path):
     # file itself stays from the first writers above, so it tells nothing)
     while time.time() < deadline and [e["started"] for e in read_environments(out)] != ["start", "resume"]:
         time.sleep(0.05)
-    assert lock_path(out).exists() and a.poll() is None
+    assert [e["started"] for e in read_environments(out)] == ["start", "resume"] and a.poll() is None
     b = cli(*bigger)
     a.communicate(timeout=600)
     assert a.returncode == 0

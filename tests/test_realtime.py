@@ -52,8 +52,9 @@ def test_a_late_gap_is_explained_only_by_what_happened_during_it():
     assert [round(g["gap_s"], 3) for g in left] == [0.110, 0.030]
     assert left[0]["stolen_s"] == pytest.approx(0.02) and left[1]["send_late_s"] == 0.0
     assert host.total_s() == [pytest.approx(0.02), pytest.approx(0.1)]
-    # a burst is one vCPU's loss within a window: 100 ms in the 0.2 s from 1.0 to 1.2
-    assert host.largest_burst_s(0.5) == pytest.approx(0.1) and host.largest_burst_s(0.1) == 0.0
+    # a burst is one vCPU's loss within a window (from the sample before it): 100 ms between the
+    # samples at 1.0 and 1.2, seen in a 0.1 s window too (the sampler itself was held up)
+    assert host.largest_burst_s(0.5) == pytest.approx(0.1) and host.largest_burst_s(0.1) == pytest.approx(0.1)
     host._ticks[2:] = [[0, 4], [0, 6], [2, 8], [2, 10], [2, 10]]  # the same 100 ms, spread thinly
     assert host.largest_burst_s(0.5) == pytest.approx(0.04)
     assert host.largest_burst_s(5.0) == pytest.approx(0.1)

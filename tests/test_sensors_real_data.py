@@ -175,15 +175,22 @@ def test_a_stream_numbered_anew_after_a_start_request_is_one_restart_whatever_co
     is taken (CI once saw the new stream's first record come first: no restart was counted)."""
     from pegtube.sensors.netft import FtSensor
 
-    for in_flight in ([], [509, 510]):  # the old stream's records on their way, or none
+    # the old stream's records on their way before the new one, none, a repeat of its last one,
+    # or one overtaken by the new stream's first: one restart, nothing lost, no fault
+    for arrive, taken in (([509, 510, 1, 2, 3], 5), ([1, 2, 3], 3), ([508, 1, 2, 3], 3),
+                          ([1, 509, 2, 3], 3)):
         s = FtSensor(FtSensorConfig(host="127.0.0.1", filter_cutoff_hz=None))
         for seq in range(400, 509):
             s._sample(seq, 0, LOAD)
         s._restarted()
-        for seq in [*in_flight, 1, 2, 3]:
+        for seq in arrive:
             s._sample(seq, 0, LOAD)
-        assert (s.stats.restarts, s.stats.lost, s._latest.seq) == (1, 0, 3), in_flight
-        assert s._latest.n == 109 + len(in_flight) + 3  # none dropped
+        assert (s.stats.restarts, s.stats.lost, s._latest.seq, s._fault) == (1, 0, 3, None), arrive
+        assert s._latest.n == 109 + taken, arrive
+    for seq in range(4, 500):  # later, near the old stream's numbers, a real gap is a fault again
+        s._sample(seq, 0, LOAD)
+    s._sample(530, 0, LOAD)
+    assert s._fault is not None and "30 RDT samples missing" in s._fault
 
 
 @pytest.mark.slow

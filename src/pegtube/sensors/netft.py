@@ -210,6 +210,8 @@ class FtSensor:
             LowPass(cfg.filter_cutoff_hz or 1.0, cfg.rate_hz)(np.zeros((1, 6)))
         self._prev_seq: int | None = None
         self._restart_from: int | None = None  # the last number before a start request was re-sent
+        self._old_last: int | None = None  # the old stream's last number, once the box numbered anew,
+        self._old_left = 0  # ... for this many more records of the new stream (its stragglers' time)
 
     def _sample(self, seq: int, status: int, wrench: np.ndarray, counts: tuple[int, ...] = ()) -> None:
         """One sample from the stream (receiver thread): checks, filter, keep it as the newest."""
@@ -220,16 +222,24 @@ class FtSensor:
             self._fail(f"the sensor reports status {status_text(status)}")
             return
         if self._prev_seq is None and self._restart_from is not None:
-            if (self._restart_from - seq) % 2**32 < 2**31:  # not past the old stream: numbered anew
+            if (self._restart_from - seq) % 2**32 <= REORDER_WINDOW:  # the old stream's, late: compared
+                self._prev_seq = self._restart_from
+            elif (self._restart_from - seq) % 2**32 < 2**31:  # behind the old stream: numbered anew
                 st.restarts += 1
+                self._old_last, self._old_left = self._restart_from, REORDER_WINDOW
             self._restart_from = None
         if self._prev_seq is not None:
             gap = (seq - self._prev_seq - 1) % 2**32
             back = (self._prev_seq - seq) % 2**32
             if gap > 2**31 and back <= REORDER_WINDOW:  # a reordered or duplicated packet
                 return
+            old = self._old_last
+            if old is not None and gap > self.cfg.max_gap and (
+                    (seq - old) % 2**32 <= REORDER_WINDOW or (old - seq) % 2**32 <= REORDER_WINDOW):
+                return  # a record of the stream before the restart, still on its way: dropped
             if gap > 2**31:  # far behind: the box counts from anew (a bias or start request, a reboot)
                 st.restarts += 1
+                self._old_last, self._old_left = self._prev_seq, REORDER_WINDOW
                 gap = 0
             if gap:
                 st.lost += gap
@@ -237,6 +247,10 @@ class FtSensor:
                 if gap > self.cfg.max_gap:
                     self._fail(f"{gap} RDT samples missing at once (allowed {self.cfg.max_gap})")
         self._prev_seq = seq
+        if self._old_left:
+            self._old_left -= 1
+            if not self._old_left:
+                self._old_last = None
         if not np.all(np.isfinite(wrench)):
             self._fail("a non-finite value from the sensor")
             return
@@ -525,7 +539,8 @@ class AtiNetFt(FtSensor):
         with self._lock:
             flowing = self._latest.n >= n0 + 2
         if not flowing and self._client.health().out_of_order_count > dropped0:
-            self.stats.restarts += 1
+            self.stats.restarts += 1  # the new client's first record is not counted again
+            self._restart_from = self._prev_seq = None
             self._client.stop()
             self._client = self._pn.Client(queue_size=1024, config=self._pn_config)
             self._client.start(self._on_sample)

@@ -109,12 +109,15 @@ class StolenTime:
 
     def largest_burst_s(self, window_s: float = 1.0) -> float:
         """The most time one vCPU lost in any ``window_s`` stretch of the block [s] (a stall that a
-        device with a CPU of its own would not see, however little the block lost overall)."""
+        device with a CPU of its own would not see, however little the block lost overall). Each
+        stretch runs from the last sample before it, so a gap between two samples (the sampler's
+        own vCPU taken) is inside the stretch that ends after it."""
         most, j = 0, 0
         for i in range(len(self._t)):
             while self._t[i] - self._t[j] > window_s:
                 j += 1
-            most = max(most, *(b - a for a, b in zip(self._ticks[j], self._ticks[i], strict=True)))
+            a = self._ticks[max(j - 1, 0)]
+            most = max(most, *(y - x for x, y in zip(a, self._ticks[i], strict=True)))
         return self.tick_s * most
 
     def total_s(self) -> list[float]:
