@@ -56,6 +56,9 @@ def test_rotvec_round_trip_including_half_turns():
         np.testing.assert_allclose(rot_from_rotvec(rotvec_from_rot(R)), R, atol=1e-7)
 
 
+# ur-rtde connects to 30004 only: both cases on one worker, one after the other (at -n 3 they
+# once ran at once and the second found the port taken)
+@pytest.mark.xdist_group("rtde-port-30004")
 @pytest.mark.parametrize("order", [["timestamp", "actual_TCP_pose", "actual_TCP_force"],
                                    ["actual_TCP_force", "timestamp", "actual_TCP_pose"]])
 def test_ur_rtde_reads_exactly_what_the_peer_sent_in_any_variable_order(order):
