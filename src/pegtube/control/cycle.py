@@ -81,9 +81,6 @@ class Cycle:
         self.period_s = float(period)
         #: the robot's clock waits for us (a simulator): long work is done in place, else off the loop
         self.in_place = waits_for_controller(robot)
-        #: the most a set-point may change in one cycle on this robot (its link's guard cuts more);
-        #: read again at each episode's start (a link knows it once connected)
-        self.max_step_mm, self.max_step_deg = link_step_limits(robot)
         self._log_cb = log
         #: what every cycle and event is told to (an episode log); it never makes the loop wait
         self.recorder: Recorder = NO_RECORDER
@@ -114,7 +111,6 @@ class Cycle:
         self.wrench_age = WrenchAge(s.max_wrench_age_s, self.period_s)
         self.t_start_s = self.robot_time()
         self.search_budget = SearchBudget(self.cfg.max_search_time_s, self.t_start_s, AFTER_SEARCH)
-        self.max_step_mm, self.max_step_deg = link_step_limits(self.robot)
         start = self.robot.read_pose()
         check_pose_finite(start, "start pose")
         self.start_pose = start
@@ -122,6 +118,12 @@ class Cycle:
         self.last = start
         self.tracking.reset(start)
         return self.res
+
+    @property
+    def max_step(self) -> tuple[float, float]:
+        """The most a set-point may change in one cycle on this robot, (mm, deg): its link's guard
+        cuts a longer step (a link knows it once connected; a simulated cell cuts nothing)."""
+        return link_step_limits(self.robot)
 
     def set_floor(self, floor_z_mm: float) -> None:
         """The workspace box: centred on the start pose, from ``floor_z_mm`` up."""

@@ -123,6 +123,19 @@ def wait_readable(sock: Any, deadline: float, due: float | None, poll_s: float =
             return False
 
 
+class GuardedLink:
+    """What every robot link shares about its guard (a :class:`LinkGuard` in ``_guard`` once connected)."""
+
+    _guard: LinkGuard
+
+    @property
+    def step_limits(self) -> tuple[float, float] | None:
+        """The largest step the link sends in one cycle (mm, deg), once connected (see
+        :func:`pegtube.control.robot.link_step_limits`)."""
+        guard = getattr(self, "_guard", None)
+        return guard.step_limits if guard is not None else None
+
+
 class LinkGuard:
     """Target checks, step limiting and tracking of one link session.
 

@@ -56,7 +56,14 @@ import numpy as np
 from pegtube.config_schema import EMPTY_IS_NONE, from_mapping
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_choice, check_number
-from pegtube.robots.guard import LIMITS_MOVED, GuardLimits, LinkGuard, check_limits, wait_readable
+from pegtube.robots.guard import (
+    LIMITS_MOVED,
+    GuardedLink,
+    GuardLimits,
+    LinkGuard,
+    check_limits,
+    wait_readable,
+)
 
 AXES = ("X", "Y", "Z", "A", "B", "C")
 FT_KEYS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -306,7 +313,7 @@ class LinkStats:
 
 
 # --- the adapter -----------------------------------------------------------------------------
-class RsiRobot:
+class RsiRobot(GuardedLink):
     """A KUKA arm through RSI. Implements :class:`pegtube.control.Robot`.
 
     The life cycle of every link (:class:`pegtube.robots.RtdeRobot`, :class:`pegtube.robots.Ros2Robot`
@@ -404,13 +411,6 @@ class RsiRobot:
                                 f"with RSI check that mode = {cfg.mode!r} matches RSI_ON(#{cfg.mode.upper()})"
                                 " in the KRL program")
         return self
-
-    @property
-    def step_limits(self) -> tuple[float, float] | None:
-        """The largest step the link sends in one cycle (mm, deg), once connected (see
-        :func:`pegtube.control.robot.link_step_limits`)."""
-        guard = getattr(self, "_guard", None)
-        return guard.step_limits if guard is not None else None
 
     def __enter__(self) -> RsiRobot:
         return self

@@ -52,7 +52,7 @@ from scipy.spatial.transform import Rotation
 from pegtube.config_schema import from_mapping
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_bool, check_number
-from pegtube.robots.guard import LIMITS_MOVED, GuardLimits, LinkGuard, check_limits
+from pegtube.robots.guard import LIMITS_MOVED, GuardedLink, GuardLimits, LinkGuard, check_limits
 from pegtube.units import m_from_mm, mm_from_m
 
 #: how often (cycles) a running link re-counts the publishers and subscribers of its topics
@@ -197,7 +197,7 @@ def tcp_rotation(pose: Any) -> np.ndarray:
     return np.asarray(Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix())
 
 
-class Ros2Robot:
+class Ros2Robot(GuardedLink):
     """A robot through ROS 2 topics. Implements :class:`pegtube.control.Robot`.
 
     Construction only configures; :meth:`connect` loads everything an episode runs for the first
@@ -387,13 +387,6 @@ class Ros2Robot:
                 raise Ros2Error(why)
             self._exec.spin_once(timeout_sec=min(left, 0.05))
         self._raise_bad()
-
-    @property
-    def step_limits(self) -> tuple[float, float] | None:
-        """The largest step the link sends in one cycle (mm, deg), once connected (see
-        :func:`pegtube.control.robot.link_step_limits`)."""
-        guard = getattr(self, "_guard", None)
-        return guard.step_limits if guard is not None else None
 
     # --- Robot protocol ----------------------------------------------------------------------
     @property

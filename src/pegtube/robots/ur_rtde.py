@@ -41,7 +41,14 @@ from scipy.spatial.transform import Rotation
 from pegtube.config_schema import from_mapping
 from pegtube.control.robot import RobotError, ToolPose, Wrench, rot_from_tool, tool_from_rot
 from pegtube.errors import PegtubeError, check_bool, check_choice, check_number
-from pegtube.robots.guard import LIMITS_MOVED, GuardLimits, LinkGuard, check_limits, wait_readable
+from pegtube.robots.guard import (
+    LIMITS_MOVED,
+    GuardedLink,
+    GuardLimits,
+    LinkGuard,
+    check_limits,
+    wait_readable,
+)
 from pegtube.units import m_from_mm, mm_from_m
 
 # RTDE message types (protocol version 2)
@@ -311,7 +318,7 @@ class RtdeStats:
     messages: list[tuple[str, str]] = field(default_factory=list)  # (level, text)
 
 
-class RtdeRobot:
+class RtdeRobot(GuardedLink):
     """A UR arm through RTDE. Implements :class:`pegtube.control.Robot`. Run :func:`urscript` on it first.
 
     Construction only configures; :meth:`connect` loads everything an episode runs for the first
@@ -388,13 +395,6 @@ class RtdeRobot:
         self._guard = LinkGuard(self._set, cfg.limits, self.period_s, RtdeError,
                                 "check that the pegtube URScript runs and the TCP is the peg's cap centre")
         self._connected = True
-
-    @property
-    def step_limits(self) -> tuple[float, float] | None:
-        """The largest step the link sends in one cycle (mm, deg), once connected (see
-        :func:`pegtube.control.robot.link_step_limits`)."""
-        guard = getattr(self, "_guard", None)
-        return guard.step_limits if guard is not None else None
 
     def close(self) -> None:
         """Pause the stream and close (the URScript's watchdog then stops the arm)."""

@@ -41,10 +41,11 @@ def move_to(m: Episode, target: ToolPose, turn_speed_deg_s: float = 20.0, guarde
                axis_angle_deg(p, target))
     # no faster than the robot's link passes a set-point: its guard would cut the step, and the
     # robot lag the plan until the tracking check stopped it
-    link_mm_s, link_deg_s = c.max_step_mm / c.period_s, c.max_step_deg / c.period_s
+    step_mm, step_deg = c.max_step
+    link_mm_s, link_deg_s = step_mm / c.period_s, step_deg / c.period_s
     if (dist > 1e-12 and v_fast > link_mm_s) or (turn > 1e-12 and turn_speed_deg_s > link_deg_s):
         c.log(f"free move at up to {min(v_fast, link_mm_s):g} mm/s and {min(turn_speed_deg_s, link_deg_s):g} "
-              f"deg/s, the most the link passes ({c.max_step_mm:g} mm and {c.max_step_deg:g} deg a "
+              f"deg/s, the most the link passes ({step_mm:g} mm and {step_deg:g} deg a "
               f"{1e3 * c.period_s:g} ms cycle), not {v_fast:g} mm/s and {turn_speed_deg_s:g} deg/s")
     v_fast, v_slow = min(v_fast, link_mm_s), min(v_slow, link_mm_s)
     turn_speed_deg_s = min(turn_speed_deg_s, link_deg_s)
