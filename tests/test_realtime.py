@@ -210,6 +210,27 @@ stop.set()
     assert (nice_before, nice_after) == (10, 0)
 
 
+def test_a_worker_started_before_the_loop_loads_at_nice_0_then_yields_to_the_loop():
+    """The episode's worker is started before the link connects (``prepare_process``): no loop
+    runs yet, so it loads its kernels at nice 0 (at nice 10 beside two CPU-bound processes it took
+    24.6 s to be ready, 2-3 s at nice 0), and takes its place beside a loop at normal priority,
+    nice 10, before it says it is ready."""
+    code = """
+import os
+from pegtube.control import offloop
+w = offloop.worker(before_the_loop=True)
+loading = os.getpriority(os.PRIO_PROCESS, w._proc.pid), w.ready.is_set()
+assert offloop.prestart()
+print(*loading, os.sched_getscheduler(w._proc.pid), os.getpriority(os.PRIO_PROCESS, w._proc.pid))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    nice_loading, ready_then, policy, nice_ready = out.stdout.split()
+    assert (nice_loading, ready_then) == ("0", "False")
+    assert int(policy) & ~os.SCHED_RESET_ON_FORK == os.SCHED_OTHER
+    assert nice_ready == "10"  # this process's loop is not real-time: the worker yields to it
+
+
 def test_a_worker_that_died_is_replaced_off_the_loop_and_the_new_reader_follows_the_loop():
     """A dead worker used to leave every later job to a thread of the loop's own process (numpy and
     numba holding the interpreter lock: late cycles), for the rest of the process's life (an

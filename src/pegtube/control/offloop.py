@@ -35,7 +35,7 @@ from collections.abc import Callable
 from concurrent.futures import Future, InvalidStateError, ThreadPoolExecutor
 from typing import Any
 
-from pegtube.control.realtime import feeds_the_loop, forget_helper, helps_the_loop
+from pegtube.control.realtime import feeds_the_loop, forget_helper, helps_the_loop, loads_before_the_loop
 
 #: how long :func:`prestart` waits for the worker to load its kernels by default [s] (an empty
 #: numba cache compiles them: about 11 s on 2 cores)
@@ -45,11 +45,17 @@ READY_TIMEOUT_S = 60.0
 class Worker:
     """One worker subprocess; jobs are answered in order."""
 
-    def __init__(self) -> None:
+    def __init__(self, *, before_the_loop: bool = False) -> None:
+        """``before_the_loop``: no control loop runs yet (:func:`prestart`'s worker): it loads its
+        kernels at nice 0 and takes its place beside the loop once it is ready."""
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
         self._proc = subprocess.Popen([sys.executable, "-m", "pegtube.control._offloop_worker"],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
-        helps_the_loop(self._proc.pid)
+        self._placed = not before_the_loop
+        if before_the_loop:
+            loads_before_the_loop(self._proc.pid)
+        else:
+            helps_the_loop(self._proc.pid)
         self._pending: deque[Future[Any]] = deque()
         self._lock = threading.Lock()
         self.ready = threading.Event()
@@ -70,6 +76,9 @@ class Worker:
             while True:
                 kind, value = pickle.load(out)
                 if kind == "ready":
+                    if not self._placed:
+                        helps_the_loop(self._proc.pid)
+                        self._placed = True
                     self.ready.set()
                     continue
                 with self._lock:
@@ -140,22 +149,23 @@ _tried = False
 _replacing: Future[Worker | None] | None = None
 
 
-def start_worker() -> Worker | None:
+def start_worker(*, before_the_loop: bool = False) -> Worker | None:
     """A new worker process; None if it cannot be started."""
     try:
-        return Worker()
+        return Worker(before_the_loop=before_the_loop)
     except OSError:
         return None
 
 
-def worker() -> Worker | None:
-    """This process's worker, started on first use; None if it cannot be started. It may have died
-    since (``alive``): :func:`prestart` and :func:`submit` replace it."""
+def worker(*, before_the_loop: bool = False) -> Worker | None:
+    """This process's worker, started on first use (``before_the_loop``: see :class:`Worker`);
+    None if it cannot be started. It may have died since (``alive``): :func:`prestart` and
+    :func:`submit` replace it."""
     global _current, _tried
     with _state:
         if not _tried:
             _tried = True
-            _current = start_worker()
+            _current = start_worker(before_the_loop=before_the_loop)
         return _current
 
 
@@ -164,10 +174,10 @@ def _threads() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=1, thread_name_prefix="pegtube-offloop-thread")
 
 
-def _replace() -> Worker | None:
+def _replace(*, before_the_loop: bool = False) -> Worker | None:
     """Start a worker in place of a dead one (call outside the control loop)."""
     global _current, _replacing
-    new = start_worker()
+    new = start_worker(before_the_loop=before_the_loop)
     with _state:
         if new is not None:
             old, _current = _current, new
@@ -185,9 +195,9 @@ def prestart(wait_s: float | None = READY_TIMEOUT_S) -> bool:
     Returns whether it is ready (False: not within ``wait_s``, or it cannot be started; jobs then
     wait for it, or run in a thread).
     """
-    w = worker()
+    w = worker(before_the_loop=True)
     if w is not None and not w.alive:
-        w = _replace()
+        w = _replace(before_the_loop=True)
     if w is None:
         return False
     if wait_s is None:

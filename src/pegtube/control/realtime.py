@@ -101,6 +101,18 @@ def helps_the_loop(pid: int) -> None:
     _place(pid)
 
 
+def loads_before_the_loop(pid: int) -> None:
+    """A helper process started before any control loop runs (a worker loading its kernels while
+    the link is not yet connected) at normal policy and nice 0: there is no loop yet to keep the
+    CPU for, and at nice 10 beside two CPU-bound processes a worker took 24.6 s to load what it
+    loads in 2-3 s at nice 0. Call :func:`helps_the_loop` once it is loaded (before the link
+    connects), which gives it its place beside the loop."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(pid, os.SCHED_OTHER, os.sched_param(0))
+    with contextlib.suppress(AttributeError, OSError):
+        os.setpriority(os.PRIO_PROCESS, pid, 0)
+
+
 def forget_helper(pid: int) -> None:
     """A helper process that has ended."""
     _HELPERS.discard(pid)

@@ -104,7 +104,7 @@ def prepare_process() -> Prepared:
         return rep
     from pegtube.control import offloop as off
 
-    started = off.worker() is not None  # it loads its kernels on the other core meanwhile
+    started = off.worker(before_the_loop=True) is not None  # it loads on the other core meanwhile
     rep.kernels_s = warm_kernels()
     t0 = time.perf_counter()
     rep.worker_ready = started and off.prestart()
