@@ -148,7 +148,15 @@ def test_profile_estimate_phases_and_outcome_are_logged(logged):
     np.testing.assert_allclose(depth, res.profile["depth_mm"], atol=1e-9)
     turn = [math.degrees(m.point.x) for _, m in msgs["/pegtube/profile"]]
     np.testing.assert_allclose(turn, res.profile["alpha_deg"], atol=1e-9)
+    # the azimuth alone, sample for sample (the profile plot's x on a topic of its own)
+    assert [t for t, _ in msgs["/pegtube/profile/azimuth"]] == [t for t, _ in msgs["/pegtube/profile"]]
+    np.testing.assert_allclose([math.degrees(m.data) for _, m in msgs["/pegtube/profile/azimuth"]],
+                               res.profile["alpha_deg"], atol=1e-9)
     est = json.loads(msgs["/pegtube/estimate"][-1][1].data)
+    (_, hole), = msgs["/pegtube/estimate/hole"][-1:]
+    assert hole.header.frame_id == "base_link"  # a pose there, which 3-D panels draw
+    np.testing.assert_allclose([hole.pose.position.x * 1e3, hole.pose.position.y * 1e3],
+                               est["hole_xy_mm"], atol=1e-9)
     assert est["hole_direction_deg"] == pytest.approx(res.estimate["hole_direction_deg"], abs=1e-12)
     phases = [json.loads(m.data)["phase"] for _, m in msgs["/pegtube/phase"]]
     assert phases == [p.name for p in res.phases]

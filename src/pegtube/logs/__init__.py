@@ -13,8 +13,9 @@ Channels (docs/logs.md): ``/pegtube/tcp_pose`` and ``/pegtube/target_pose``
 (filtered, minus the tare and the tool's weight: what the checks act on),
 ``/pegtube/wrench/compensated_raw``, ``/pegtube/wrench/tool`` (the compensated wrench in the tool
 frame) (``geometry_msgs/WrenchStamped``), ``/tf`` (base_link → tcp → peg_rim, base_link →
-tcp_target), ``/pegtube/profile`` (``geometry_msgs/PointStamped``), ``/pegtube/estimate/hole``,
-``/pegtube/sim/true_force`` (``std_msgs/Float64``), and JSON in ``std_msgs/String`` on
+tcp_target), ``/pegtube/profile`` (``geometry_msgs/PointStamped``), ``/pegtube/estimate/hole``
+(``geometry_msgs/PoseStamped``), ``/pegtube/profile/azimuth`` and ``/pegtube/sim/true_force``
+(``std_msgs/Float64``), and JSON in ``std_msgs/String`` on
 ``/pegtube/phase``, ``/pegtube/events``, ``/pegtube/estimate``, ``/pegtube/safety``,
 ``/pegtube/episode``. ROS units (m, rad); stamps are the robot's clock.
 """

@@ -44,7 +44,8 @@ TOPICS = {
     "/pegtube/wrench/tool": "geometry_msgs/msg/WrenchStamped",
     "/tf": "tf2_msgs/msg/TFMessage",
     "/pegtube/profile": "geometry_msgs/msg/PointStamped",
-    "/pegtube/estimate/hole": "geometry_msgs/msg/PointStamped",
+    "/pegtube/profile/azimuth": "std_msgs/msg/Float64",
+    "/pegtube/estimate/hole": "geometry_msgs/msg/PoseStamped",
     "/pegtube/sim/true_force": "std_msgs/msg/Float64",
     **{f"/pegtube/{'events' if t == 'event' else t}": "std_msgs/msg/String" for t in NOTE_TOPICS},
 }
@@ -167,6 +168,9 @@ class Translator:
         self._stamp(v[0])
         self.out.write("/pegtube/profile", self.t_ns, {"header": self._header("profile"), "point": {
             "x": math.radians(v[1]), "y": 0.0, "z": v[2] / 1000}})
+        # the same azimuth alone: a plot's x on another topic than its y (Lichtblick 1.28 draws
+        # nothing when both paths are on one topic; docs/logs.md)
+        self.out.write("/pegtube/profile/azimuth", self.t_ns, {"data": math.radians(v[1])})
 
     def note(self, payload: bytes) -> None:
         topic = NOTE_TOPICS[payload[0]]
@@ -177,9 +181,10 @@ class Translator:
         self.out.write(f"/pegtube/{'events' if topic == 'event' else topic}", self.t_ns, {"data": text})
         if topic == "estimate" and data.get("hole_xy_mm"):
             x, y = data["hole_xy_mm"]
-            self.out.write("/pegtube/estimate/hole", self.t_ns, {"header": self._header(self.base),
-                                                                 "point": {"x": x / 1000, "y": y / 1000,
-                                                                           "z": 0.0}})
+            # a pose (the base's orientation): 3-D panels draw poses, not points
+            self.out.write("/pegtube/estimate/hole", self.t_ns, {"header": self._header(self.base), "pose": {
+                "position": {"x": x / 1000, "y": y / 1000, "z": 0.0},
+                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}})
 
 
 #: how long the writer sleeps when the pipe is empty [s]: it never waits in a read, so a record
