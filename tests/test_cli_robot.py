@@ -83,6 +83,8 @@ def test_insert_with_a_cell_file_dry_run_and_check(tmp_path):  # lock-step: on a
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "check passed" in proc.stdout and "jog: the robot followed" in proc.stdout
     assert "force budget" in proc.stdout
+    # the lock-step peer's clock waits: long work runs in place, no worker process is started
+    assert "long work runs in place" in proc.stdout and "off-loop worker" not in proc.stdout
 
 
 def test_check_link_errors_are_one_line():

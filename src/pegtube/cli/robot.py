@@ -354,12 +354,21 @@ def prepare_link(cell: Any, args: argparse.Namespace) -> None:
     """Load everything the episode runs before the link connects: a robot on its own clock is
     answered every cycle from then on, and even a lock-step dry run's simulated controller waits
     only 0.5 s for an answer, as a controller would (on an empty numba cache, the first run after
-    an install, the descent's first kernel compiled for seconds there and the peer broke off)."""
+    an install, the descent's first kernel compiled for seconds there and the peer broke off).
+    A lock-step dry run does its long work in place (its robot's clock waits): no off-loop worker."""
     from pegtube.control.warmup import prepare
 
-    say(args, "loading the numeric kernels and the off-loop worker before connecting")
-    rep = prepare(cell.peg, cell.tube, cell.insertion)
+    worker = not lock_step(cell, args)
+    say(args, "loading the numeric kernels" + (" and the off-loop worker" if worker else "")
+        + " before connecting")
+    rep = prepare(cell.peg, cell.tube, cell.insertion, worker=worker)
     say(args, rep.describe())
+
+
+def lock_step(cell: Any, args: argparse.Namespace) -> bool:
+    """A dry run without an external F/T box: its simulated peer's clock waits for each answer
+    (a box on its own clock keeps time)."""
+    return bool(args.dry_run and cell.ft is None)
 
 
 def loop_priority(cell: Any, args: argparse.Namespace) -> str:
@@ -391,11 +400,11 @@ def cmd_insert(args: argparse.Namespace) -> int:
         from pegtube.cli._common import require_mujoco
 
         require_mujoco()
-    lock_step = args.dry_run and cell.ft is None  # a lock-step dry run keeps no clock
+    waits = lock_step(cell, args)  # a lock-step dry run keeps no clock
     # the log's writer starts first: at normal priority, ready before anything moves
-    with open_log(args, cell.peg.radius_mm, lossless=lock_step) as log:
+    with open_log(args, cell.peg.radius_mm, lossless=waits) as log:
         prepare_link(cell, args)
-        if not lock_step:
+        if not waits:
             say(args, f"control loop: {loop_priority(cell, args)}")
         where = "dry run: on 127.0.0.1 against the simulated cell" if args.dry_run else describe_link(cell)
         say(args, f"connecting to the {cell.kind} link ({where})")
@@ -458,7 +467,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
         require_mujoco()
     prepare_link(cell, args)
-    if not (args.dry_run and cell.ft is None):
+    if not lock_step(cell, args):
         say(args, f"control loop: {loop_priority(cell, args)}")
     try:
         with open_link(cell, args) as robot:

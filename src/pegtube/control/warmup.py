@@ -38,10 +38,13 @@ class Prepared:
     envelopes_s: float = 0.0
     worker_s: float = 0.0
     worker_ready: bool = False
+    #: False where no worker was started on purpose (a robot whose clock waits: work runs in place)
+    worker_wanted: bool = True
     notes: list[str] = field(default_factory=list)
 
     def describe(self) -> str:
-        w = (f"worker ready in {self.worker_s:.2f} s" if self.worker_ready
+        w = ("long work runs in place (the robot's clock waits)" if not self.worker_wanted
+             else f"worker ready in {self.worker_s:.2f} s" if self.worker_ready
              else "no off-loop worker: long work runs in a thread")
         return (f"prepared: kernels {self.kernels_s:.2f} s, contact envelopes {self.envelopes_s:.2f} s, "
                 f"{w}")
@@ -115,7 +118,8 @@ def prepare_process() -> Prepared:
     return rep
 
 
-def prepare(peg: Any, tube: Any, config: Any, *, search_radius_mm: float | None = None) -> Prepared:
+def prepare(peg: Any, tube: Any, config: Any, *, search_radius_mm: float | None = None,
+            worker: bool = True) -> Prepared:
     """Load everything an episode on these parts will run, before the link connects: what
     :func:`prepare_process` does, and the contact envelopes of the first descent (the ones a
     re-search needs are computed off the loop when it comes).
@@ -123,10 +127,12 @@ def prepare(peg: Any, tube: Any, config: Any, *, search_radius_mm: float | None 
     Args:
         peg, tube: the parts; config: the :class:`~pegtube.control.InsertionConfig`.
         search_radius_mm: a strategy's search radius beyond the prior (the adaptive pattern's).
+        worker: start the off-loop worker too; False for a robot whose clock waits for the
+            controller (a lock-step dry run), which does its long work in place: the kernels only.
     """
     from pegtube.control.envelope import cached_envelope
 
-    rep = prepare_process()
+    rep = prepare_process() if worker else Prepared(kernels_s=warm_kernels(), worker_wanted=False)
     t0 = time.perf_counter()
     prior = config.prior_radius_mm(peg.radius_mm)
     radii = {prior} | ({max(prior, search_radius_mm)} if search_radius_mm is not None else set())
