@@ -319,3 +319,24 @@ def test_a_free_move_goes_no_faster_than_the_link_passes_and_gets_there(turn_deg
           lambda k, p: sent.append(p) or reading(p))
     assert len(sent) - 1 == math.ceil(max(dx_mm / 100.0, 7.5 / turn_deg_s) / 0.012 - 1e-9)
     assert not [line for line in m.res.log if "the most the link passes" in line]
+
+
+def test_a_tilt_from_an_upright_pose_read_with_noise_turns_straight_toward_the_target():
+    """A UR's rotation vector read back at rest gave the upright peg a tilt of 1e-4 deg at azimuth
+    180: the approach's tilt toward azimuth 0 was interpolated in (tilt, azimuth) and swept the
+    azimuth through 180 deg, each step turned the axis more than the link passes, and the fast
+    preset's approach ended in a tracking fault. Upright within UPRIGHT_DEG, the azimuth is the
+    target's from the first step: every step turns the axis at most the link's 0.5 deg."""
+    from pegtube.control.primitives.move import move_to
+    from pegtube.control.safety import axis_angle_deg
+
+    m = Motions(CuttingLink(PEG, TUBE, (0.0, 0.0, 3.0)), PEG, TUBE, CFG)
+    m.start_episode()
+    m.cycle.cmd = m.cycle.last = start = ToolPose(0.0, 0.0, 20.0, 1e-4, 180.0)
+    target = ToolPose(0.0, 0.0, 20.0, 7.5, 0.0)
+    sent = [start]
+    drive(m, move_to(m, target, turn_speed_deg_s=90.0), lambda k, p: sent.append(p) or reading(p))
+    turns = [axis_angle_deg(a, b) for a, b in itertools.pairwise(sent)]
+    assert max(turns) <= 0.5 + 2e-4  # the first: from 1e-4 deg on the far side of upright
+    assert all(abs((p.azimuth_deg + 180.0) % 360.0 - 180.0) < 1e-9 for p in sent[1:])
+    assert sent[-1].tilt_deg == pytest.approx(7.5, abs=1e-12) and len(sent) - 1 == 15

@@ -30,6 +30,7 @@ outer_radius_mm = 12.65
 [search]
 tilt_deg = 7.5
 surface_z_mm = 0.0
+preset = "fast"
 """
 ROBOT = {
     "kuka-rsi": '[robot]\nkind = "kuka-rsi"\nbind_host = "127.0.0.1"\nbind_port = {port}\n',
@@ -59,10 +60,14 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
            "ROS_LOG_DIR": str(tmp_path / "roslog")}
     # the KUKA link also with an empty numba cache: the first run after an install compiles.
     # The controller at real-time priority, as a real one has a real-time OS, and pegtube at its
-    # default (--rt-priority 50), against two CPU-bound processes on two cores
-    # the UR link with an episode log: the loop's bound below holds with logging on (docs/logs.md)
+    # default (--rt-priority 50), against two CPU-bound processes on two cores from the moment
+    # pegtube connects (its start-up beside them, 24-40 s, is not the loop; benchmarks/loop_gaps.py
+    # runs them from the start, on the paper's procedure); the fast preset: the quickest moves and
+    # the shortest holds, in a third of the paper's robot time.
+    # The UR link with an episode log: the loop's bound below holds with logging on (docs/logs.md)
     log = tmp_path / "episode.mcap"
-    r = run_wallclock(cell, hogs=2, cold_cache=link == "kuka-rsi", env=env, workdir=Path(tmp_path),
+    r = run_wallclock(cell, hogs=2, hogs_from="connect", cold_cache=link == "kuka-rsi", env=env,
+                      workdir=Path(tmp_path),
                       peer_rt_priority=50, insert_args=("--log", str(log)) if link == "ur-rtde" else ())
     ins, peer = r["insert"], r["peer"]
     assert ins, r["stderr"]

@@ -157,7 +157,8 @@ def unexplained_gaps(result: dict[str, Any]) -> list[dict[str, float]]:
     return out
 
 
-def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = False,
+def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, hogs_from: str = "start",
+                  cold_cache: bool = False,
                   offset_mm: tuple[float, float] = (-7.53, -7.2), seed: int = 0,
                   peer_rt_priority: int = 0, rt_priority: int | None = None,
                   env: dict[str, str] | None = None, timeout_s: float = 240.0,
@@ -167,6 +168,9 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
     Args:
         cell_toml: a cell file (surface_z_mm = 0 or touch_off; the addresses on 127.0.0.1).
         hogs: CPU-bound processes running beside both sides.
+        hogs_from: ``"start"``: from before either side starts; ``"connect"``: from when pegtube
+            says it connects (its kernels and worker loaded), through the episode: the loop under
+            load, without the seconds of start-up they slow down.
         cold_cache: give ``pegtube insert`` an empty numba cache (``NUMBA_CACHE_DIR``).
         peer_rt_priority: SCHED_FIFO priority of the controller (a real one has a real-time OS).
         rt_priority: ``pegtube insert --rt-priority`` (None: its default).
@@ -186,9 +190,14 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
             ins_env["NUMBA_CACHE_DIR"] = str(Path(tmp, "numba-cache"))
         res, out, err = Path(tmp, "insert.json"), Path(tmp, "insert.out"), Path(tmp, "insert.err")
         deadline = time.monotonic() + timeout_s
-        with StolenTime() as stolen, cpu_hogs(hogs), served_peer(
+        if hogs_from not in ("start", "connect"):
+            raise ValueError(f"hogs_from={hogs_from!r}; allowed: 'start', 'connect'")
+        with StolenTime() as stolen, contextlib.ExitStack() as load:
+            if hogs_from == "start":
+                load.enter_context(cpu_hogs(hogs))
+            peer = load.enter_context(served_peer(
                 cell_toml, tmp, seed=seed, offset_mm=offset_mm, rt_priority=peer_rt_priority,
-                max_seconds=timeout_s, env=base_env, ready_within_s=timeout_s) as peer:
+                max_seconds=timeout_s, env=base_env, ready_within_s=timeout_s))
             with open(out, "w") as fo, open(err, "w") as fe:
                 prio = [] if rt_priority is None else ["--rt-priority", str(rt_priority)]
                 ins = subprocess.Popen([sys.executable, "-m", "pegtube.cli", "insert", "--config",
@@ -198,6 +207,8 @@ def run_wallclock(cell_toml: str | Path, *, hogs: int = 0, cold_cache: bool = Fa
                     if ins.poll() is not None or time.monotonic() > deadline:
                         break
                     time.sleep(0.02)
+                if hogs_from == "connect":
+                    load.enter_context(cpu_hogs(hogs))
                 peer.switch_on()
                 ins.wait(timeout=max(1.0, deadline - time.monotonic()))
         report = peer.report

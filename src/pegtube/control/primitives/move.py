@@ -17,6 +17,14 @@ if TYPE_CHECKING:
     from pegtube.control.episode import Episode
 
 
+#: below this tilt [deg] the tool axis is upright and its azimuth is noise: a UR's rotation vector
+#: read back at rest gave 1e-4 deg and azimuth 180, and a tilt from there toward another azimuth,
+#: interpolated in (tilt, azimuth), swept the azimuth 110 deg in 12 cycles: each step turned the
+#: axis more than the link passes, the robot lagged, and the tracking check stopped the fast
+#: preset's approach. At 0.05 deg a 10 mm peg's rim is 9 um from level.
+UPRIGHT_DEG = 0.05
+
+
 def move_to(m: Episode, target: ToolPose, turn_speed_deg_s: float = 20.0, guarded: bool = True,
             speed_mm_s: float | None = None) -> Motion[None]:
     """Straight-line position-controlled move to ``target``.
@@ -29,7 +37,7 @@ def move_to(m: Episode, target: ToolPose, turn_speed_deg_s: float = 20.0, guarde
     """
     cfg, c = m.cfg, m.cycle
     p = c.cmd
-    if p.tilt_deg < 1e-6:  # upright, the azimuth means nothing: turn from the target's own
+    if p.tilt_deg < UPRIGHT_DEG:  # upright, the azimuth means nothing: turn from the target's own
         p = p.moved(azimuth_deg=target.azimuth_deg)
     v_fast = speed_mm_s or cfg.move_speed_mm_s
     v_slow = cfg.descent_speed_mm_s
