@@ -21,7 +21,8 @@ The IndustReal protocol beside it (the same page): IndustReal's real-robot inser
 started 10 mm off in x and y at most, known to the robot through the hole's observation, whose
 noise is +-2 mm per axis; 20 s for the task) on the four NIST round pegs, at the asset file's
 dimensions and at the simulation collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45
-deg chamfer at the top). The start error is the observation noise, uniform +-2 mm per axis; the
+deg chamfer at the top), both with the paper's procedure, and at the asset file's with
+``preset = "fast"``. The start error is the observation noise, uniform +-2 mm per axis; the
 search budget 20 s; "within 20 s" counts the successes whose whole episode took at most 20 s.
 
 Run: ``make benchmark`` (or ``python benchmarks/public_benchmark.py``). Campaign files go to
@@ -80,14 +81,17 @@ INDUSTREAL_TRIALS = 40
 INDUSTREAL_SOURCE = ("NVlabs/industreallib, src/industreallib/tasks/instance_configs/insert_pegs.yaml "
                      "(goals.guide: xy_perturbation 0.010 m; motion.duration 20 s) and the README's "
                      "+-2 mm hole observation noise")
-#: the two sets: the asset file's dimensions, and the collision meshes' (bore 1.0 mm wider, 25 mm
-#: deep, a 1 mm x 45 deg chamfer)
-INDUSTREAL_SETS = ("asset", "mesh")
+#: the sets: the asset file's dimensions, the collision meshes' (bore 1.0 mm wider, 25 mm deep, a
+#: 1 mm x 45 deg chamfer), each with the paper's procedure; and the asset file's dimensions with
+#: ``preset = "fast"`` (the 20 s task leaves the paper's 6 s turn no time for a second search)
+INDUSTREAL_SETS = ("asset", "mesh", "asset-fast")
+#: a set's procedure preset (``[search] preset``)
+INDUSTREAL_PRESET = {"asset": "paper", "mesh": "paper", "asset-fast": "fast"}
 
 
 def industreal_geometry(g: Geometry, which: str) -> tuple[Geometry, float]:
     """A NIST peg under IndustReal's protocol: the geometry and the chamfer width [mm]."""
-    if which == "asset":
+    if which.startswith("asset"):
         return g, 0.0
     return Geometry(g.name, g.peg_diameter_mm, g.hole_diameter_mm + 1.0, 25.0), 1.0
 
@@ -96,7 +100,9 @@ def industreal_spec(g: Geometry, which: str, trials: int):  # pegtube imported l
     from pegtube.campaign import CampaignSpec
 
     geo, chamfer = industreal_geometry(g, which)
-    return CampaignSpec.from_mapping({
+    preset = INDUSTREAL_PRESET[which]
+    search = {} if preset == "paper" else {"search": {"preset": preset}}
+    return CampaignSpec.from_mapping({**search,
         "trials": trials, "seed": 2020, "strategies": list(STRATEGIES), "plate": True,
         "peg_radius_mm": geo.peg_diameter_mm / 2, "clearance_mm": geo.clearance_mm,
         "tube_height_mm": geo.depth_mm, "chamfer_mm": chamfer, "chamfer_angle_deg": 45.0,
@@ -105,7 +111,7 @@ def industreal_spec(g: Geometry, which: str, trials: int):  # pegtube imported l
 
 
 def industreal_path(g: Geometry, which: str) -> Path:
-    return OUT / f"industreal_{which}_{g.name}.csv"
+    return OUT / f"industreal_{which.replace('-', '_')}_{g.name}.csv"
 
 
 NIST = tuple(g for g in GEOMETRIES if g.name.startswith("nist"))
@@ -143,6 +149,15 @@ def run_all(trials: int, workers: int) -> None:
             print(f"IndustReal protocol, {which} set, {g.name} -> {path.relative_to(ROOT)}", flush=True)
             run_campaign(industreal_spec(g, which, INDUSTREAL_TRIALS), path, workers=workers,
                          resume=path.exists(), progress=True)
+
+
+def ran_on(paths: list[Path]) -> str:
+    """Where the rows of these campaign files were made: their recorded CPUs, cores and MuJoCo."""
+    from pegtube.campaign.store import read_environments
+
+    seen = sorted({f"{e.get('cpu', '?')}, {e.get('cores', '?')} cores, mujoco {e.get('mujoco', '?')}"
+                   for p in paths if p.exists() for e in read_environments(p)})
+    return "; ".join(seen) or "nothing yet"
 
 
 def _rows(path: Path) -> list[dict[str, Any]]:
@@ -266,7 +281,8 @@ def write_doc(table: list[dict[str, Any]], machine: str) -> None:
     for g in GEOMETRIES:
         lines.append(f"| {g.name} | {g.peg_diameter_mm:g} | {g.hole_diameter_mm:g} | "
                      f"{g.hole_diameter_mm - g.peg_diameter_mm:.3f} |")
-    lines += ["", "## Results", "", f"Run on {machine}.", "",
+    ran = ran_on([csv_path(g, s) for g in GEOMETRIES for s in SIGMAS_MM])
+    lines += ["", "## Results", "", f"The rows were made on {ran} (this page written on {machine}).", "",
               "Times are robot time from the start of the episode (2 mm above the surface) to the end of the "
               "proof. *median* and *p90* are over the successes (for a strategy that often fails they "
               "describe only the lucky starts); *mean, all* is over every episode, failures at the time "
@@ -307,8 +323,17 @@ def industreal_doc(table: list[dict[str, Any]]) -> list[str]:
         f"successes whose whole episode took at most {INDUSTREAL_TIME_S:g} s. The real-robot config "
         "states no success criterion of its own: success is pegtube's (inserted 12 mm deep and proven "
         "by the walls). Two sets: the asset file's dimensions (as above), and the simulation "
-        "collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45 deg chamfer at the top). "
+        "collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45 deg chamfer at the top), "
+        "both with the paper's procedure (a 6 s turn); and a third, *asset-fast*: the asset file's "
+        "dimensions with `preset = \"fast\"` (docs/cycle_time.md: a 2 s turn that stops once the arc's "
+        "fits agree, the faster moves and holds), for every strategy. With the paper's procedure a "
+        "first localization off by more than the clearance leaves the second search no time inside "
+        "the 20 s (asset, 8 mm, trial 7: 0.34 mm off, the second turn out of budget); with the fast one "
+        "it does. "
         f"{INDUSTREAL_TRIALS} seeded trials per peg and set, every strategy on the same trials.",
+        "",
+        *(f"The *{w}* set's rows were made on {ran_on([industreal_path(g, w) for g in NIST])}."
+          for w in INDUSTREAL_SETS),
         "",
         f"| set | geometry | strategy | n | inserted | within {INDUSTREAL_TIME_S:g} s [95 % CI] | "
         "median time [s] | max true force [N] | false successes |",

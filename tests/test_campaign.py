@@ -80,7 +80,7 @@ def test_tiny_campaign_locally_then_report(tmp_path):
 def test_campaign_on_a_dask_localcluster_over_tcp(tmp_path):
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                       scheduler_port=0, dashboard_address=None, silence_logs=40,
                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:
         addr = cluster.scheduler_address
@@ -116,6 +116,12 @@ def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
         assert len(list(csv.reader(fh))) == 7
     from pegtube.campaign.store import read_environments
 
+    assert [e["started"] for e in read_environments(out)] == ["start", "resume"]
+    # a resume with nothing left to run runs nothing, starts no cluster and records no resume
+    from pegtube.campaign import run_campaign
+    from pegtube.campaign.runner import load_spec
+
+    assert run_campaign(load_spec(out), out, resume=True, progress=False, scheduler="tcp://127.0.0.1:1") == 0
     assert [e["started"] for e in read_environments(out)] == ["start", "resume"]
 
 

@@ -150,18 +150,6 @@ def test_auto_meets_the_direction_targets_on_the_paper_geometry(lo, hi, trials, 
     assert ok / trials >= target
 
 
-def test_particle_filter_baseline_localizes():
-    rng = np.random.default_rng(5)
-    errs = []
-    for _ in range(6):
-        ph = rng.uniform(0, 2 * np.pi)
-        s = pt.synthetic_profile(PEG, TUBE, TILT, (7 * np.cos(ph), 7 * np.sin(ph)), rng)
-        e = pt.locate(s.alpha_deg, s.depth_mm, PEG, TUBE, TILT, "particle", rng=rng)
-        assert e and e.method == "particle"
-        errs.append(np.hypot(*(np.array(e.offset_mm) - s.true_offset_mm)))
-    assert np.median(errs) < 1.0
-
-
 def test_paper_sensitivity_claims_recomputed():
     """Sec. IV-B: minima depth difference and direction error per 0.1 mm (paper: 0.526 / 6 deg)."""
     c = ((9.70 + 12.65) / 2, 0.0)
@@ -190,6 +178,7 @@ def test_each_method_on_the_paper_geometry(method, lo, hi, trials, target):
         ph = rng.uniform(0, 2 * np.pi)
         s = pt.synthetic_profile(PEG, TUBE, TILT, (d * np.cos(ph), d * np.sin(ph)), rng)
         e = pt.locate(s.alpha_deg, s.depth_mm, PEG, TUBE, TILT, method, rng=rng)
+        assert not e or e.method == method
         good = _direction_success(e, s.true_offset_mm, TUBE.inner_radius_mm - PEG.radius_mm)
         ok += good
         if e:

@@ -20,6 +20,7 @@ import pytest
 pytest.importorskip("rclpy", reason="the ros2 extra is part of make test's environment")
 
 import pegtube as pt
+from cli import pegtube_cli
 from pegtube.control import InsertionConfig, InsertionController, ToolPose
 from pegtube.robots import GuardLimits
 from pegtube.robots.ros2 import Ros2Config, Ros2Robot, fill_pose_msg, tool_pose_from_msg
@@ -401,12 +402,7 @@ def test_the_ros2_example_cell_file_dry_runs_as_docs_robots_md_says(tmp_path):
     assert rec["success"] and rec["extra"]["dry_run_truly_inserted"]
     bad = tmp_path / "bad.toml"
     bad.write_text('[robot]\nkind = "ros2"\npose_topic = "/a"\nwrench_topic = "/a"\n' + GOAL_TOML)
-    proc = subprocess.run(
-        [sys.executable, "-m", "pegtube.cli", "insert", "--config", str(bad), "--dry-run"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    proc = pegtube_cli("insert", "--config", str(bad), "--dry-run")  # refused before anything starts
     assert proc.returncode == 2 and "three different topics" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
 
@@ -489,10 +485,8 @@ def test_the_node_reads_its_limits_as_a_table_and_names_a_moved_or_unknown_param
         finally:
             node.close()
         assert needle in str(exc.value) and "\n" not in str(exc.value)
-    proc = subprocess.run([sys.executable, "-m", "pegtube.cli", "ros2-serve", "-p", "workspace_mm:=20.0"],
-                          capture_output=True, text=True, timeout=120)
+    proc = pegtube_cli("ros2-serve", "-p", "workspace_mm:=20.0")  # in this process: refused before it serves
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "workspace_mm has moved: set limits.workspace_mm" in proc.stderr
-    proc = subprocess.run([sys.executable, "-m", "pegtube.cli", "ros2-serve", "-p", "log_dir:=/no/such/dir"],
-                          capture_output=True, text=True, timeout=120)
+    proc = pegtube_cli("ros2-serve", "-p", "log_dir:=/no/such/dir")
     assert proc.returncode == 2 and "log_dir='/no/such/dir' is not a folder" in proc.stderr, proc.stderr

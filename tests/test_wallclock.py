@@ -113,3 +113,8 @@ def test_a_full_episode_against_a_controller_on_its_own_clock_with_two_cpu_hogs(
             counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts["/pegtube/target_pose"] == loop["cycles"] and not counts["/pegtube/log"], counts
     assert "connecting to the" in r["stdout"] and "prepared:" in r["stdout"]
+    prepared = next(line for line in r["stdout"].splitlines() if "prepared:" in line)
+    # the off-loop worker found every kernel in the cache: on an empty one pegtube compiled them
+    # once, before starting it (both compiling at once cost twice the CPU, 24 s on 2 cores)
+    assert "worker ready in" in prepared and "(kernels from the cache)" in prepared, prepared
+    assert ("compiled here: numba's cache was empty" in prepared) == (link == "kuka-rsi"), prepared

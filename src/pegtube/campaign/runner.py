@@ -86,6 +86,8 @@ def _run(store: ResultStore, spec: CampaignSpec, resume: bool, scheduler: str | 
     from dask.distributed import as_completed
 
     trials = make_trials(spec)
+    if resume and {t.key for t in trials} <= {row_key(r) for r in store.rows()}:
+        return 0  # nothing to run: no cluster, and no resume recorded that made no row
     client = _client(scheduler, workers, dashboard)  # a cluster that cannot start leaves no files
     try:
         done = store.start(spec, resume)

@@ -1,7 +1,8 @@
 """The off-loop worker process (see :mod:`pegtube.control.offloop`).
 
 Started as ``python -m pegtube.control._offloop_worker`` with pipes on stdin and stdout: it loads
-every kernel an episode can use, writes ``("ready", None)``, then reads pickled
+every kernel an episode can use, writes ``("ready", n)`` (n: how many kernel signatures it had to
+compile rather than load from numba's cache), then reads pickled
 ``(function, args, kwargs)`` jobs and writes back pickled ``("ok", result)`` or
 ``("error", exception)``, one per job, in order.
 """
@@ -17,10 +18,10 @@ def main() -> int:
     (:func:`pegtube.control.realtime.helps_the_loop`)."""
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # a stray print must not corrupt the result stream
-    from pegtube.control.warmup import warm_kernels
+    from pegtube.control.warmup import compiled_here, warm_kernels
 
     warm_kernels()
-    pickle.dump(("ready", None), out)
+    pickle.dump(("ready", compiled_here()), out)
     out.flush()
     while True:
         try:

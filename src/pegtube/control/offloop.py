@@ -59,6 +59,8 @@ class Worker:
         self._pending: deque[Future[Any]] = deque()
         self._lock = threading.Lock()
         self.ready = threading.Event()
+        #: kernel signatures it compiled rather than loaded from numba's cache (known once ready)
+        self.compiled: int | None = None
         self.answered = 0
         reader = threading.Thread(target=self._read, name="pegtube-offloop", daemon=True)
         reader.start()
@@ -76,6 +78,7 @@ class Worker:
             while True:
                 kind, value = pickle.load(out)
                 if kind == "ready":
+                    self.compiled = value if isinstance(value, int) else None
                     if not self._placed:
                         helps_the_loop(self._proc.pid)
                         self._placed = True

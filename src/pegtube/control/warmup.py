@@ -7,7 +7,10 @@ robot on its own clock unanswered for tens to hundreds of cycles. :func:`prepare
 
 * every kernel an episode can use, with the argument types it uses (:func:`warm_kernels`);
 * the contact envelopes of the first descent, for these parts and this prior;
-* the off-loop worker process, started and warmed (for work that is long by nature);
+* the off-loop worker process, started and warmed (for work that is long by nature): it loads
+  the kernels on the other core while this process does; with an empty cache this process
+  compiles them first and the worker then loads them (compiled twice at once, they cost twice the
+  CPU, 24 s instead of 12 on 2 cores, and beside other work the start-up waited for both);
 * then the garbage collector's heap is frozen (``gc.freeze``): a full collection over what the
   imports left (120 000 objects) took 66 ms, and it would come at a moment nobody chooses.
 
@@ -35,19 +38,48 @@ class Prepared:
     """What :func:`prepare` did and how long it took [s]."""
 
     kernels_s: float = 0.0
+    #: numba's cache was empty: the kernels were compiled here (the first run after an install)
+    compiled: bool = False
     envelopes_s: float = 0.0
     worker_s: float = 0.0
     worker_ready: bool = False
+    #: kernel signatures the worker compiled rather than loaded (0: it found them in the cache)
+    worker_compiled: int | None = None
     #: False where no worker was started on purpose (a robot whose clock waits: work runs in place)
     worker_wanted: bool = True
     notes: list[str] = field(default_factory=list)
 
     def describe(self) -> str:
         w = ("long work runs in place (the robot's clock waits)" if not self.worker_wanted
-             else f"worker ready in {self.worker_s:.2f} s" if self.worker_ready
+             else f"worker ready in {self.worker_s:.2f} s{self._worker_loaded()}" if self.worker_ready
              else "no off-loop worker: long work runs in a thread")
-        return (f"prepared: kernels {self.kernels_s:.2f} s, contact envelopes {self.envelopes_s:.2f} s, "
+        k = " (compiled here: numba's cache was empty)" if self.compiled else ""
+        return (f"prepared: kernels {self.kernels_s:.2f} s{k}, contact envelopes {self.envelopes_s:.2f} s, "
                 f"{w}")
+
+    def _worker_loaded(self) -> str:
+        n = self.worker_compiled
+        return "" if n is None else " (kernels from the cache)" if n == 0 else f" (it compiled {n} kernels)"
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache holds the kernels: the first kernel of an episode is loaded (0.3 s on
+    2 cores), or, with an empty cache, compiled (5 s), and numba says which."""
+    from pegtube.geometry import Peg, Tube, depth_at
+    from pegtube.geometry._kernels import exact_depth_many
+
+    depth_at(Peg(9.42), Tube(9.70, 12.65), 7.5, np.zeros((4, 2)), 0.0)
+    stats = getattr(exact_depth_many, "stats", None)  # None: numba's JIT is switched off
+    return stats is None or not stats.cache_misses
+
+
+def compiled_here() -> int:
+    """How many kernel signatures this process compiled rather than loaded from numba's cache."""
+    from pegtube import filters
+    from pegtube.geometry import _kernels
+
+    return sum(sum(f.stats.cache_misses.values()) for m in (_kernels, filters) for f in vars(m).values()
+               if hasattr(f, "stats") and hasattr(f.stats, "cache_misses"))
 
 
 def warm_kernels() -> float:
@@ -107,11 +139,20 @@ def prepare_process() -> Prepared:
         return rep
     from pegtube.control import offloop as off
 
-    started = off.worker(before_the_loop=True) is not None  # it loads on the other core meanwhile
-    rep.kernels_s = warm_kernels()
+    t0 = time.perf_counter()
+    if kernels_cached():
+        started = off.worker(before_the_loop=True) is not None  # it loads on the other core meanwhile
+        warm_kernels()
+    else:  # compiled once, here; then the worker loads them from the cache
+        rep.compiled = True
+        warm_kernels()
+        started = off.worker(before_the_loop=True) is not None
+    rep.kernels_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     rep.worker_ready = started and off.prestart()
     rep.worker_s = time.perf_counter() - t0
+    w = off.worker() if rep.worker_ready else None
+    rep.worker_compiled = w.compiled if w is not None else None
     gc.collect()
     gc.freeze()
     _process_ready = True
