@@ -127,8 +127,10 @@ def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
 
 def test_replaying_a_trial_gives_the_same_result(tmp_path):
     out = tmp_path / "p.csv"
+    # in this process, without Dask (--workers 0); a row made by a Dask worker is replayed in
+    # tests/test_replay_lock.py
     assert cli("campaign", "--out", str(out), "--trials", "1", "--strategies", "force", "--offset-frac",
-               "0.5", "--workers", "1", "--no-progress", fresh=True).returncode == 0
+               "0.5", "--workers", "0", "--no-progress").returncode == 0
     rep = cli("replay", str(out), "--trial", "0", "--strategy", "force", "--json")
     assert rep.returncode == 0, rep.stderr
     data = json.loads(rep.stdout)
@@ -142,6 +144,7 @@ def test_replaying_a_trial_gives_the_same_result(tmp_path):
     (["--trials", "0"], "trials=0"),
     (["--offset-frac", "1", "0.5"], "offset_frac=[1, 0.5]: low > high"),
     (["--workers", "1000"], "workers=1000 is out of range"),
+    (["--workers", "0", "--scheduler", "tcp://127.0.0.1:1"], "workers=0 runs the trials in this process"),
     (["--peg-radius", "9", "--inner-radius", "8.5"], "--inner-radius 8.5 must be larger"),
     (["--clearance", "0.2", "--inner-radius", "9.5"], "not both"),
     (["--resume"], "does not exist yet"),

@@ -307,12 +307,9 @@ def test_a_campaign_logs_the_trials_asked_for_and_replay_logs_the_same_episode(t
     pytest.importorskip("mujoco")
     out, logs = tmp_path / "c.csv", tmp_path / "logs"
 
-    def cli(*args):
-        return subprocess.run([sys.executable, "-m", "pegtube.cli", *args], capture_output=True, text=True,
-                              timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
-
+    cli = pegtube_cli  # in this process; the campaign without Dask (--workers 0)
     p = cli("campaign", "--out", str(out), "--trials", "1", "--strategies", "force", "--offset-frac", "0.5",
-            "--workers", "1", "--no-progress", "--log-dir", str(logs), "--log-trials", "all")
+            "--workers", "0", "--no-progress", "--log-dir", str(logs), "--log-trials", "all")
     assert p.returncode == 0, p.stderr
     assert "1 trials logged" in p.stdout and "(1 replayed the same as their rows)" in p.stdout
     p = cli("replay", str(out), "--trial", "0", "--strategy", "force", "--log", str(tmp_path / "r.mcap"))

@@ -74,7 +74,7 @@ def test_a_plate_campaign_stores_inf_and_reports(tmp_path):
     out = tmp_path / "plate.csv"
     p = cli("campaign", "--out", str(out), "--plate", "--trials", "2", "--strategies", "depth",
             "--peg-radius", "9.42", "--inner-radius", "9.70", "--offset-frac", "1.1", "1.4",
-            "--workers", "1", "--no-progress", fresh=True)
+            "--workers", "0", "--no-progress")  # in this process, without Dask
     assert p.returncode == 0, p.stderr
     rows = ResultStore(out).rows()
     assert len(rows) == 2 and all(r["outer_radius_mm"] == float("inf") for r in rows)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -64,7 +64,9 @@ def run_campaign(spec: CampaignSpec, results: str | Path, *, scheduler: str | No
         spec: the campaign.
         results: CSV path (a ``.campaign.json`` with the spec is written beside it).
         scheduler: ``tcp://HOST:PORT`` of a Dask scheduler; None starts a LocalCluster.
-        workers: local worker processes (default: all cores).
+        workers: local worker processes (default: all cores); 0: none, the trials run one after
+            another in this process, without Dask (for a debugger or a profiler, or a campaign
+            of a few trials). Not with ``scheduler`` or ``dashboard``.
         resume: continue an existing results file made by the same spec.
         progress: a tqdm bar with ETA on stderr.
         on_row: called with each finished row.
@@ -75,6 +77,9 @@ def run_campaign(spec: CampaignSpec, results: str | Path, *, scheduler: str | No
     """
     if workers is not None:
         check_number("workers", workers, lo=0, hi=_MAX_WORKERS_PER_CORE * (os.cpu_count() or 1), integer=True)
+    if workers == 0 and (scheduler or dashboard):
+        raise PegtubeError(f"workers=0 runs the trials in this process: not with a "
+                           f"{'scheduler' if scheduler else 'dashboard'}; give workers=1 or more")
     store = ResultStore(results)
     store.check(spec, resume)  # refuse before anything starts or is written
     with store.locked():
@@ -83,12 +88,12 @@ def run_campaign(spec: CampaignSpec, results: str | Path, *, scheduler: str | No
 
 def _run(store: ResultStore, spec: CampaignSpec, resume: bool, scheduler: str | None, workers: int | None,
          progress: bool, on_row: Callable[[dict[str, Any]], None] | None, dashboard: str | None) -> int:
-    from dask.distributed import as_completed
-
     trials = make_trials(spec)
     if resume and {t.key for t in trials} <= {row_key(r) for r in store.rows()}:
         return 0  # nothing to run: no cluster, and no resume recorded that made no row
-    client = _client(scheduler, workers, dashboard)  # a cluster that cannot start leaves no files
+    in_process = workers == 0
+    # a cluster that cannot start leaves no files
+    client = None if in_process else _client(scheduler, workers, dashboard)
     try:
         done = store.start(spec, resume)
     except BaseException:
@@ -106,9 +111,14 @@ def _run(store: ResultStore, spec: CampaignSpec, resume: bool, scheduler: str | 
                    desc="campaign", dynamic_ncols=True)
     ran = 0
     try:
-        futures = [client.submit(run_trial, t, pure=False) for t in todo]
-        for fut in as_completed(futures):
-            row = fut.result()
+        if client is None:
+            rows: Iterator[dict[str, Any]] = (run_trial(t) for t in todo)
+        else:
+            from dask.distributed import as_completed
+
+            futures = [client.submit(run_trial, t, pure=False) for t in todo]
+            rows = (fut.result() for fut in as_completed(futures))
+        for row in rows:
             store.append(row)
             ran += 1
             if on_row is not None:
@@ -124,6 +134,8 @@ def _run(store: ResultStore, spec: CampaignSpec, resume: bool, scheduler: str | 
 
 
 def _close(client: Any, scheduler: str | None) -> None:
+    if client is None:  # the trials ran in this process
+        return
     cluster = getattr(client, "cluster", None)
     client.close()
     if cluster is not None and scheduler is None:

@@ -76,7 +76,9 @@ def register(sub: Any) -> None:
                     help="search budget per episode, robot time before the insertion; 0: none "
                          "(default 120)")
     cp.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler (default: local)")
-    cp.add_argument("--workers", type=nonneg_int, help="local worker processes (default: all cores)")
+    cp.add_argument("--workers", type=nonneg_int,
+                    help="local worker processes (default: all cores); 0: the trials one after another "
+                         "in this process, without Dask")
     cp.add_argument("--dashboard", metavar="HOST:PORT",
                     help="serve Dask's dashboard here (e.g. 127.0.0.1:8787); default: none")
     cp.add_argument("--resume", action="store_true", help="continue an interrupted campaign")
