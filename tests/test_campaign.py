@@ -94,9 +94,10 @@ def test_campaign_on_a_dask_localcluster_over_tcp(tmp_path):
 def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
     out = tmp_path / "k.csv"
     args = ["campaign", "--out", str(out), "--trials", "6", "--strategies", "depth", "--offset-frac",
-            "0.2", "0.6", "--workers", "1", "--no-progress"]
-    proc = subprocess.Popen([sys.executable, "-m", "pegtube.cli", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+            "0.2", "0.6", "--no-progress"]
+    # killed while its trials run in its own process (--workers 0); resumed on a Dask worker
+    proc = subprocess.Popen([sys.executable, "-m", "pegtube.cli", *args, "--workers", "0"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 300
     while time.time() < deadline:
         if out.exists() and len(out.read_text().splitlines()) >= 3:  # header + 2 finished trials
@@ -107,7 +108,7 @@ def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
     before = out.read_text().splitlines()
     assert 3 <= len(before) < 7
     done_before = keys(out)
-    res = cli(*args, "--resume", fresh=True)
+    res = cli(*args, "--workers", "1", "--resume", fresh=True)
     assert res.returncode == 0, res.stderr
     after = keys(out)
     assert sorted(after) == [(i, "depth") for i in range(6)]  # none lost, none twice

@@ -15,7 +15,9 @@ from pegtube.campaign.store import read_environments, spec_path
 from pegtube.campaign.trial import COLUMNS
 from pegtube.errors import PegtubeError
 
-FAST = ["--strategies", "depth", "--offset-frac", "0.3", "--workers", "1", "--no-progress"]
+#: the trials in the campaign's own process (--workers 0): the store and its lock are what these
+#: tests are about, not Dask (tests/test_campaign.py runs campaigns on Dask)
+FAST = ["--strategies", "depth", "--offset-frac", "0.3", "--workers", "0", "--no-progress"]
 
 
 def cli(*args):
@@ -129,7 +131,8 @@ def test_every_row_is_validated_and_the_report_says_what_it_skipped(tmp_path):
 def test_a_failed_start_leaves_no_files(tmp_path):
     out = tmp_path / "nothing.csv"
     # named at once by pegtube's probe (Dask itself retried for its 10 s timeout)
-    one_line(cli("campaign", "--out", str(out), "--trials", "1", *FAST, "--scheduler", "tcp://127.0.0.1:1"),
+    one_line(cli("campaign", "--out", str(out), "--trials", "1", "--strategies", "depth", "--no-progress",
+                 "--scheduler", "tcp://127.0.0.1:1"),
              "cannot reach the Dask scheduler at tcp://127.0.0.1:1: the connection was refused")
     assert not out.exists() and not spec_path(out).exists()
 

@@ -147,17 +147,28 @@ def test_a_row_made_with_another_mujoco_names_it(stored, tmp_path):
     assert "robot_time_s: stored" in rep.stdout
 
 
+def verify_docs(*args):
+    """``scripts/verify_docs.py ARGS`` in this process: its exit code and output."""
+    import contextlib
+    import io
+    import runpy
+
+    main = runpy.run_path(str(ROOT / "scripts" / "verify_docs.py"))["main"]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return subprocess.CompletedProcess(["verify_docs.py", *args], code, out.getvalue(), err.getvalue())
+
+
 def test_verify_docs_replays_a_sample_and_tabulates_it(stored, tmp_path):
     out = _copy(stored, tmp_path)
     (tmp_path / "bad").mkdir()
     bad = _copy(stored, tmp_path / "bad", {"peak_force_n": 1.0})
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "verify_docs.py"), "--rows", "1", str(out)],
-                          capture_output=True, text=True, timeout=600)
+    proc = verify_docs("--rows", "1", out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = next(x for x in proc.stdout.splitlines() if x.strip().startswith(str(out)))
     assert line.split()[1:5] == ["1", "1", "0", "0"]  # rows, identical, within, different
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "verify_docs.py"), "--rows", "1", str(bad)],
-                          capture_output=True, text=True, timeout=600)
+    proc = verify_docs("--rows", "1", bad)
     assert proc.returncode == 1 and "peak_force_n: stored" in proc.stdout
 
 
