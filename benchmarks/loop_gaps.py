@@ -62,7 +62,7 @@ def main() -> None:
     a = ap.parse_args()
     print(machine_line())
     print("link      hogs cache  outcome   gap max  p99  (periods of 12 ms)  >2 periods (unexplained)  "
-          "own work max   controller saw; the host took (steal)")
+          "own work max   controller saw; the host took (steal); pegtube's start-up")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for link in a.links:
@@ -94,6 +94,9 @@ def main() -> None:
                         stolen = r["stolen"].total_s()
                         saw += "; stolen " + (" + ".join(f"{v:.2f}" for v in stolen) + " s"
                                               if stolen else "n/a")
+                        prep = next((x.split("prepared:", 1)[1].strip() for x in r["stdout"].splitlines()
+                                     if "prepared:" in x), "?")
+                        saw += f"; prepared: {prep}"
                         ok = "inserted" if ins.get("success") else (ins.get("fault") or "failed")
                         print(f"{link:9s} {hogs:4d} {'cold' if cold else 'warm':5s}  {ok:9s} "
                               f"{1e3 * loop['max_gap_s']:5.1f} {1e3 * loop['p99_gap_s']:5.1f} ms "

@@ -140,7 +140,7 @@ def prepare_process() -> Prepared:
     from pegtube.control import offloop as off
 
     t0 = time.perf_counter()
-    if kernels_cached():
+    if _warm or kernels_cached():
         started = off.worker(before_the_loop=True) is not None  # it loads on the other core meanwhile
         warm_kernels()
     else:  # compiled once, here; then the worker loads them from the cache
