@@ -21,9 +21,9 @@ The IndustReal protocol beside it (the same page): IndustReal's real-robot inser
 started 10 mm off in x and y at most, known to the robot through the hole's observation, whose
 noise is +-2 mm per axis; 20 s for the task) on the four NIST round pegs, at the asset file's
 dimensions and at the simulation collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45
-deg chamfer at the top), both with the paper's procedure, and at the asset file's with
-``preset = "fast"``. The start error is the observation noise, uniform +-2 mm per axis; the
-search budget 20 s; "within 20 s" counts the successes whose whole episode took at most 20 s.
+deg chamfer at the top), each with the paper's procedure and with ``preset = "fast"``. The start
+error is the observation noise, uniform +-2 mm per axis; the search budget 20 s; "within 20 s"
+counts the successes whose whole episode took at most 20 s.
 
 Run: ``make benchmark`` (or ``python benchmarks/public_benchmark.py``). Campaign files go to
 docs/benchmark/ and are resumed if interrupted; ``--summarize`` only rewrites the report.
@@ -82,11 +82,11 @@ INDUSTREAL_SOURCE = ("NVlabs/industreallib, src/industreallib/tasks/instance_con
                      "(goals.guide: xy_perturbation 0.010 m; motion.duration 20 s) and the README's "
                      "+-2 mm hole observation noise")
 #: the sets: the asset file's dimensions, the collision meshes' (bore 1.0 mm wider, 25 mm deep, a
-#: 1 mm x 45 deg chamfer), each with the paper's procedure; and the asset file's dimensions with
-#: ``preset = "fast"`` (the 20 s task leaves the paper's 6 s turn no time for a second search)
-INDUSTREAL_SETS = ("asset", "mesh", "asset-fast")
+#: 1 mm x 45 deg chamfer), each with the paper's procedure and with ``preset = "fast"`` (the 20 s
+#: task leaves the paper's 6 s turn no time for a second search)
+INDUSTREAL_SETS = ("asset", "mesh", "asset-fast", "mesh-fast")
 #: a set's procedure preset (``[search] preset``)
-INDUSTREAL_PRESET = {"asset": "paper", "mesh": "paper", "asset-fast": "fast"}
+INDUSTREAL_PRESET = {"asset": "paper", "mesh": "paper", "asset-fast": "fast", "mesh-fast": "fast"}
 
 
 def industreal_geometry(g: Geometry, which: str) -> tuple[Geometry, float]:
@@ -152,7 +152,9 @@ def run_all(trials: int, workers: int) -> None:
 
 
 def ran_on(paths: list[Path]) -> str:
-    """Where the rows of these campaign files were made: their recorded CPUs, cores and MuJoCo."""
+    """The CPUs, cores and MuJoCo these campaign files recorded when they were started or resumed
+    (the process that ran the campaign: with a remote ``--scheduler`` the rows came from its
+    workers)."""
     from pegtube.campaign.store import read_environments
 
     seen = sorted({f"{e.get('cpu', '?')}, {e.get('cores', '?')} cores, mujoco {e.get('mujoco', '?')}"
@@ -322,11 +324,11 @@ def industreal_doc(table: list[dict[str, Any]]) -> list[str]:
         f"{INDUSTREAL_TIME_S:g} s: the search budget, and *within {INDUSTREAL_TIME_S:g} s* counts the "
         f"successes whose whole episode took at most {INDUSTREAL_TIME_S:g} s. The real-robot config "
         "states no success criterion of its own: success is pegtube's (inserted 12 mm deep and proven "
-        "by the walls). Two sets: the asset file's dimensions (as above), and the simulation "
+        "by the walls). The sets: the asset file's dimensions (as above), and the simulation "
         "collision meshes' (a bore 1.0 mm wider, 25 mm deep, a 1 mm x 45 deg chamfer at the top), "
-        "both with the paper's procedure (a 6 s turn); and a third, *asset-fast*: the asset file's "
-        "dimensions with `preset = \"fast\"` (docs/cycle_time.md: a 2 s turn that stops once the arc's "
-        "fits agree, the faster moves and holds), for every strategy. With the paper's procedure a "
+        "both with the paper's procedure (a 6 s turn); and both again with `preset = \"fast\"` "
+        "(*asset-fast*, *mesh-fast*; docs/cycle_time.md: a 2 s turn that stops once the arc's fits "
+        "agree, the faster moves and holds), for every strategy. With the paper's procedure a "
         "first localization off by more than the clearance leaves the second search no time inside "
         "the 20 s (asset, 8 mm, trial 7: 0.34 mm off, the second turn out of budget); with the fast one "
         "it does. "

@@ -485,8 +485,9 @@ def test_the_node_reads_its_limits_as_a_table_and_names_a_moved_or_unknown_param
         finally:
             node.close()
         assert needle in str(exc.value) and "\n" not in str(exc.value)
-    proc = pegtube_cli("ros2-serve", "-p", "workspace_mm:=20.0")  # in this process: refused before it serves
+    # in this process: refused before it serves (and were it not, it would stop serving after 5 s)
+    proc = pegtube_cli("ros2-serve", "--max-seconds", "5", "-p", "workspace_mm:=20.0")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "workspace_mm has moved: set limits.workspace_mm" in proc.stderr
-    proc = pegtube_cli("ros2-serve", "-p", "log_dir:=/no/such/dir")
+    proc = pegtube_cli("ros2-serve", "--max-seconds", "5", "-p", "log_dir:=/no/such/dir")
     assert proc.returncode == 2 and "log_dir='/no/such/dir' is not a folder" in proc.stderr, proc.stderr

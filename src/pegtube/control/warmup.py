@@ -64,7 +64,9 @@ class Prepared:
 
 def kernels_cached() -> bool:
     """Whether numba's cache holds the kernels: the first kernel of an episode is loaded (0.3 s on
-    2 cores), or, with an empty cache, compiled (5 s), and numba says which."""
+    2 cores), or, with an empty cache, compiled (5 s), and numba says which. Where numba cannot
+    keep a cache at all, this is always False and the worker compiles again after this process
+    (its ``ready`` message says how many kernels it compiled)."""
     from pegtube.geometry import Peg, Tube, depth_at
     from pegtube.geometry._kernels import exact_depth_many
 
@@ -73,11 +75,16 @@ def kernels_cached() -> bool:
     return stats is None or not stats.cache_misses
 
 
-def compiled_here() -> int:
-    """How many kernel signatures this process compiled rather than loaded from numba's cache."""
+def compiled_here() -> int | None:
+    """How many kernel signatures this process compiled rather than loaded from numba's cache;
+    None with numba's JIT switched off (``NUMBA_DISABLE_JIT``: nothing is compiled or cached)."""
+    from numba.core import config
+
     from pegtube import filters
     from pegtube.geometry import _kernels
 
+    if getattr(config, "DISABLE_JIT", False):  # set at import from the environment
+        return None
     return sum(sum(f.stats.cache_misses.values()) for m in (_kernels, filters) for f in vars(m).values()
                if hasattr(f, "stats") and hasattr(f.stats, "cache_misses"))
 
