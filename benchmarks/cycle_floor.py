@@ -1,6 +1,6 @@
 """The physical floor of the fast preset's sequence, beside what its episodes took.
 
-For each of the first N trials of the fast preset's 200-start campaign
+For each of the first N insertions at one search of the fast preset's 200-start campaign
 (``docs/cycle_time/cycle_lever_13/levers_13.csv``, the paper's tube, starts 0 to r, the paper's
 imperfections), the episode is replayed and each phase's motion is timed again at the bound that
 limits it, with every hold (tares, settles, the locate) left out:
@@ -29,7 +29,6 @@ Run: .venv/bin/python benchmarks/cycle_floor.py [--trials 40]
 from __future__ import annotations
 
 import argparse
-import math
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -45,16 +44,17 @@ INSERT_BOUND_MM_S = 13.3
 #: the partial-turn fits: first arc and step [deg]
 ARC_START_DEG, ARC_STEP_DEG = 60.0, 10.0
 HOLDS = ("tare", "settle", "locate")
-CONTACT = ("descend", "advance", "verify")
+CONTACT = ("descend", "advance", "verify", "touch", "touch-off", "spiral", "known-hole")
 
 
-def segments(res: Any) -> list[tuple[str, np.ndarray]]:
-    """Each phase record's cycles: (name, indices into the trace)."""
+def segments(res: Any) -> list[tuple[str, float, np.ndarray]]:
+    """Each phase record's name, duration [s] and cycles (indices into the trace: the cycles
+    after its start, which is the previous phase's last cycle, up to its end)."""
     t = np.asarray(res.trace["time_s"])
     out = []
     for p in res.phases:
-        idx = np.flatnonzero((t > p.start_s - 1e-9) & (t <= p.end_s + 1e-9))
-        out.append((p.name, idx))
+        idx = np.flatnonzero((t > p.start_s + 1e-9) & (t <= p.end_s + 1e-9))
+        out.append((p.name, p.end_s - p.start_s, idx))
     return out
 
 
@@ -80,9 +80,9 @@ def shortest_right_arc_deg(res: Any, peg: Any, tube: Any, tilt_deg: float) -> tu
 
     a = np.asarray(res.profile.get("alpha_deg", []), dtype=float)
     z = np.asarray(res.profile.get("depth_mm", []), dtype=float)
-    if a.size < 10 or res.true_offset_mm is None:
-        return math.nan, False
-    turned = np.cumsum(np.r_[0.0, (np.diff(a) + 180.0) % 360.0 - 180.0])
+    turned = np.cumsum(np.r_[0.0, (np.diff(a) + 180.0) % 360.0 - 180.0]) if a.size else np.zeros(1)
+    if a.size < 10 or res.true_offset_mm is None:  # the peg sank into the bore early in the turn
+        return float(turned[-1]), False
     truth = np.asarray(res.true_offset_mm, dtype=float)
     clearance = tube.inner_radius_mm - peg.radius_mm
     arc = ARC_START_DEG
@@ -118,10 +118,8 @@ def floor_of(res: Any, cfg: Any, budget: Any, peg: Any,
     floor: dict[str, float] = defaultdict(float)
     turn_rate = cfg.safety.max_turn_deg_s
     right = True
-    for name, idx in segments(res):
-        p = next(q for q in res.phases if q.name == name and
-                 (idx.size == 0 or q.start_s <= res.trace["time_s"][int(idx[0])] + 1e-9))
-        measured[name] += p.end_s - p.start_s
+    for name, took, idx in segments(res):
+        measured[name] += took
         dist, dtilt = path_mm(res, idx)
         if name in HOLDS:
             continue
@@ -132,8 +130,8 @@ def floor_of(res: Any, cfg: Any, budget: Any, peg: Any,
             floor[name] += advance_floor_s(res, idx, cfg, budget)
         elif name in CONTACT:
             floor[name] += dist / budget.contact_speed_mm_s
-        elif name == "insert":
-            floor[name] += dist / INSERT_BOUND_MM_S
+        elif name == "insert":  # its depth along the axis (the tube is not tilted here)
+            floor[name] += path_mm(res, idx, ("z_mm",))[0] / INSERT_BOUND_MM_S
         else:  # free moves: the approach, the straightening, a retract
             floor[name] += max(dist / cfg.move_speed_mm_s, dtilt / turn_rate)
     return dict(measured), dict(floor), right
@@ -145,22 +143,33 @@ def main() -> int:
     from pegtube.campaign.trial import parts
     from pegtube.control import InsertionConfig
     from pegtube.control.budget import ForceBudget
+    from pegtube.sim.cell import CONTROL_PERIOD_S
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=40, help="first N trials of the campaign (default 40)")
     a = ap.parse_args()
     print(machine_line())
-    rows = [r for r in ResultStore(CAMPAIGN).rows() if r["success"]][: a.trials]
+    # the first N insertions made at one search (a re-search turns again from elsewhere: the
+    # episode keeps only its last turn's profile, and the truth is the start's)
+    ok = [r for r in ResultStore(CAMPAIGN).rows() if r["success"]]
+    rows, skipped = [], 0
+    for r in ok:
+        if len(rows) == a.trials:
+            break
+        if int(r["searches"]) == 1:
+            rows.append(r)
+        else:
+            skipped += 1
     per_meas: dict[str, list[float]] = defaultdict(list)
     per_floor: dict[str, list[float]] = defaultdict(list)
     totals, floors, holds, unfound = [], [], [], 0
     for row in rows:
-        rep = replay_episode(CAMPAIGN, int(row["trial"]), row["strategy"])
+        rep = replay_episode(CAMPAIGN, int(row["trial"]), row["strategy"], row["fault"])
         res = rep.episode
         peg, tube = parts(rep.trial)
         search = {**rep.trial.extra.get("search", {}), "tilt_deg": rep.trial.tilt_deg}
         cfg = InsertionConfig.from_mapping(search, "search")
-        budget = ForceBudget.of(cfg, 0.012)  # the simulated cell's period
+        budget = ForceBudget.of(cfg, CONTROL_PERIOD_S)
         meas, flo, right = floor_of(res, cfg, budget, peg, tube)
         unfound += not right
         for k, v in meas.items():
@@ -172,7 +181,8 @@ def main() -> int:
         holds.append(sum(v for k, v in meas.items() if k in HOLDS))
         print(f"  trial {row['trial']:>3}: {res.robot_time_s:5.2f} s, floor {floors[-1]:5.2f} s"
               + ("" if right else " (no arc of the turn was right: the recorded arc)"), flush=True)
-    print(f"\n{len(rows)} episodes of {CAMPAIGN.relative_to(ROOT)} (the fast preset), medians per episode:")
+    print(f"\n{len(rows)} episodes of {CAMPAIGN.relative_to(ROOT)} (the fast preset; the first insertions "
+          f"at one search, {skipped} searched twice among them left out), medians per episode:")
     print(f"{'phase':12s} {'measured [s]':>13s} {'floor [s]':>10s}  bound")
     bounds = {"rotate": "shortest right arc at the turn-rate limit", "insert": f"{INSERT_BOUND_MM_S} mm/s",
               "descend": "force budget's contact speed",
