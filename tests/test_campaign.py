@@ -1,4 +1,4 @@
-"""Campaigns end to end: local, on a Dask LocalCluster over TCP, resume after a kill, replay."""
+"""Campaigns end to end: on a Dask cluster over TCP, then the report; resume after a kill, replay."""
 
 import csv
 import json
@@ -41,10 +41,20 @@ def test_trials_are_the_same_for_every_strategy_and_deterministic():
     assert len({t.force_noise_n for t in noisy}) == 20  # one draw per trial, shared by strategies
 
 
-def test_tiny_campaign_locally_then_report(tmp_path):
+def test_tiny_campaign_on_a_dask_cluster_over_tcp_then_report(tmp_path):
+    """Two Dask workers behind a scheduler on 127.0.0.1 (``--scheduler``); a LocalCluster that
+    pegtube starts itself (``--workers N``) runs the resume below and tests/test_replay_lock.py."""
+    from dask.distributed import LocalCluster
+
     out = tmp_path / "r.csv"
-    proc = cli("campaign", "--out", str(out), "--workers", "2", *TINY, fresh=True)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      scheduler_port=0, dashboard_address=None, silence_logs=40,
+                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:
+        addr = cluster.scheduler_address
+        assert addr.startswith("tcp://127.0.0.1:")
+        proc = cli("campaign", "--out", str(out), "--scheduler", addr, *TINY, fresh=True)
     assert proc.returncode == 0, proc.stderr
+    assert len(keys(out)) == 4  # each trial once
     assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
     rows = ResultStore(out).rows()
     assert all(r["success"] is True for r in rows), [r["outcome"] for r in rows]
@@ -75,20 +85,6 @@ def test_tiny_campaign_locally_then_report(tmp_path):
     assert again.returncode == 2 and "--resume" in again.stderr
     assert len(read_environments(out)) == 1  # a refused start records nothing
     assert sorted(keys(out)) == [(0, "depth"), (0, "spiral"), (1, "depth"), (1, "spiral")]
-
-
-def test_campaign_on_a_dask_localcluster_over_tcp(tmp_path):
-    from dask.distributed import LocalCluster
-
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      scheduler_port=0, dashboard_address=None, silence_logs=40,
-                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:
-        addr = cluster.scheduler_address
-        assert addr.startswith("tcp://127.0.0.1:")
-        out = tmp_path / "d.csv"
-        proc = cli("campaign", "--out", str(out), "--scheduler", addr, *TINY, fresh=True)
-        assert proc.returncode == 0, proc.stderr
-    assert len(keys(out)) == 4 and len(set(keys(out))) == 4
 
 
 def test_resume_after_kill_loses_nothing_and_runs_nothing_twice(tmp_path):
