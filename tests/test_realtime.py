@@ -221,14 +221,27 @@ from pegtube.control import offloop
 w = offloop.worker(before_the_loop=True)
 loading = os.getpriority(os.PRIO_PROCESS, w._proc.pid), w.ready.is_set()
 assert offloop.prestart()
-print(*loading, os.sched_getscheduler(w._proc.pid), os.getpriority(os.PRIO_PROCESS, w._proc.pid))
+print(*loading, os.sched_getscheduler(w._proc.pid), os.getpriority(os.PRIO_PROCESS, w._proc.pid), w.compiled)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    nice_loading, ready_then, policy, nice_ready = out.stdout.split()
+    nice_loading, ready_then, policy, nice_ready, compiled = out.stdout.split()
     assert (nice_loading, ready_then) == ("0", "False")
+    assert compiled == "0"  # its ready message says what it compiled: nothing, the cache is warm
     assert int(policy) & ~os.SCHED_RESET_ON_FORK == os.SCHED_OTHER
     assert nice_ready == "10"  # this process's loop is not real-time: the worker yields to it
+
+
+def test_with_numbas_jit_switched_off_no_kernel_is_called_compiled_or_cached():
+    """``NUMBA_DISABLE_JIT=1`` (a debugging set-up): ``prepare`` does not take the run for an empty
+    cache, and the worker's ready message says nothing about the cache (it once said "from the
+    cache")."""
+    code = ("from pegtube.control.warmup import compiled_here, kernels_cached\n"
+            "print(kernels_cached(), compiled_here())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "None"]
 
 
 def test_a_worker_that_died_is_replaced_off_the_loop_and_the_new_reader_follows_the_loop():
