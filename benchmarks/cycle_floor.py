@@ -61,16 +61,24 @@ def segments(res: Any) -> list[tuple[str, float, np.ndarray]]:
 XYZ = ("x_mm", "y_mm", "z_mm")
 
 
+def _span(idx: np.ndarray) -> slice:
+    """These cycles and the one before (where the first of them moved from)."""
+    return slice(max(int(idx[0]) - 1, 0), int(idx[-1]) + 1)
+
+
+def _steps_mm(res: Any, idx: np.ndarray, axes: tuple[str, ...]) -> np.ndarray:
+    """Each cycle's step along ``axes`` [mm]."""
+    pts = np.stack([np.asarray(res.trace[k])[_span(idx)] for k in axes], axis=1)
+    return np.linalg.norm(np.diff(pts, axis=0), axis=1)
+
+
 def path_mm(res: Any, idx: np.ndarray, axes: tuple[str, ...] = XYZ) -> tuple[float, float]:
     """Path length along ``axes`` [mm] and total tilt change [deg] over these cycles (from the
     cycle before)."""
     if idx.size == 0:
         return 0.0, 0.0
-    lo = max(int(idx[0]) - 1, 0)
-    sl = slice(lo, int(idx[-1]) + 1)
-    pts = np.stack([np.asarray(res.trace[k])[sl] for k in axes], axis=1)
-    tilt = np.asarray(res.trace["tilt_deg"])[sl]
-    return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))), float(np.sum(np.abs(np.diff(tilt))))
+    tilt = np.asarray(res.trace["tilt_deg"])[_span(idx)]
+    return float(np.sum(_steps_mm(res, idx, axes))), float(np.sum(np.abs(np.diff(tilt))))
 
 
 def shortest_right_arc_deg(res: Any, peg: Any, tube: Any, tilt_deg: float) -> tuple[float, bool]:
@@ -101,11 +109,8 @@ def advance_floor_s(res: Any, idx: np.ndarray, cfg: Any, budget: Any) -> float:
     not a commanded motion and is left out)."""
     if idx.size == 0:
         return 0.0
-    lo = max(int(idx[0]) - 1, 0)
-    sl = slice(lo, int(idx[-1]) + 1)
-    xy = np.stack([np.asarray(res.trace[k])[sl] for k in ("x_mm", "y_mm")], axis=1)
-    steps = np.linalg.norm(np.diff(xy, axis=0), axis=1)
-    t = np.asarray(res.trace["time_s"])[sl]
+    steps = _steps_mm(res, idx, ("x_mm", "y_mm"))
+    t = np.asarray(res.trace["time_s"])[_span(idx)]
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.012
     fast = steps > 1.5 * cfg.advance_speed_mm_s * dt
     return float(steps[fast].sum() / cfg.move_speed_mm_s + steps[~fast].sum() / budget.contact_speed_mm_s)
@@ -120,9 +125,9 @@ def floor_of(res: Any, cfg: Any, budget: Any, peg: Any,
     right = True
     for name, took, idx in segments(res):
         measured[name] += took
-        dist, dtilt = path_mm(res, idx)
         if name in HOLDS:
             continue
+        dist, dtilt = path_mm(res, idx)
         if name == "rotate":
             arc, right = shortest_right_arc_deg(res, peg, tube, cfg.tilt_deg)
             floor[name] += arc / turn_rate

@@ -84,14 +84,16 @@ INDUSTREAL_SOURCE = ("NVlabs/industreallib, src/industreallib/tasks/instance_con
 #: the sets: the asset file's dimensions, the collision meshes' (bore 1.0 mm wider, 25 mm deep, a
 #: 1 mm x 45 deg chamfer), each with the paper's procedure and with ``preset = "fast"`` (the 20 s
 #: task leaves the paper's 6 s turn no time for a second search)
-INDUSTREAL_SETS = ("asset", "mesh", "asset-fast", "mesh-fast")
-#: a set's procedure preset (``[search] preset``)
-INDUSTREAL_PRESET = {"asset": "paper", "mesh": "paper", "asset-fast": "fast", "mesh-fast": "fast"}
+#: a set: (its dimensions, "asset" or "mesh"; its procedure, the ``[search] preset``)
+INDUSTREAL_SETS: dict[str, tuple[str, str]] = {
+    "asset": ("asset", "paper"), "mesh": ("mesh", "paper"),
+    "asset-fast": ("asset", "fast"), "mesh-fast": ("mesh", "fast"),
+}
 
 
 def industreal_geometry(g: Geometry, which: str) -> tuple[Geometry, float]:
     """A NIST peg under IndustReal's protocol: the geometry and the chamfer width [mm]."""
-    if which.startswith("asset"):
+    if INDUSTREAL_SETS[which][0] == "asset":
         return g, 0.0
     return Geometry(g.name, g.peg_diameter_mm, g.hole_diameter_mm + 1.0, 25.0), 1.0
 
@@ -100,7 +102,7 @@ def industreal_spec(g: Geometry, which: str, trials: int):  # pegtube imported l
     from pegtube.campaign import CampaignSpec
 
     geo, chamfer = industreal_geometry(g, which)
-    preset = INDUSTREAL_PRESET[which]
+    preset = INDUSTREAL_SETS[which][1]
     search = {} if preset == "paper" else {"search": {"preset": preset}}
     return CampaignSpec.from_mapping({**search,
         "trials": trials, "seed": 2020, "strategies": list(STRATEGIES), "plate": True,
