@@ -9,12 +9,12 @@ DEMO_STAMP := $(VENV)/.installed-demo
 STAMP := $(VENV)/.installed-full
 ROS2_STAMP := $(VENV)/.installed-ros2
 PIP := $(BIN)/python -m pip install --progress-bar off --disable-pip-version-check
-# uv installs the packages (about 6 s for everything against pip's 60 s, same versions from
-# constraints.txt); pip installs uv itself, and takes over if uv cannot run here
+# uv installs the packages (the same versions from constraints.txt as pip, in a third of the time;
+# compiled to bytecode as pip does); pip installs uv itself, and takes over if uv cannot run here
 UV_VERSION := 0.13.15
 DEMO_REQS := -e '.[sim,logs]' -c constraints.txt
 FULL_REQS := -e '.[sim,logs,campaign,ros2,ros2-build,dev]' -c constraints.txt
-INSTALL = $(BIN)/uv pip install --quiet --python $(BIN)/python $(1) || { echo "== uv failed: installing with pip"; $(PIP) $(1); }
+INSTALL = $(BIN)/uv pip install --quiet --compile-bytecode --python $(BIN)/python $(1) || { echo "== uv failed: installing with pip"; $(PIP) $(1); }
 OUT ?= demo-output
 
 .PHONY: demo test ros2 lint typecheck pytest bench benchmark figures verify-docs lock clean
