@@ -23,7 +23,14 @@ from pegtube.control.primitives import TOUCH_CYCLES
 from pegtube.control.primitives.descend import guarded_descent
 from pegtube.control.primitives.drop import drop_count, dropped
 from pegtube.control.primitives.insert import insert
-from pegtube.control.primitives.rotate import rotate_record
+from pegtube.control.primitives.rotate import (
+    YIELD_FROM_N,
+    YIELD_MAX_MM,
+    YIELD_MAX_MM_S,
+    YIELD_MM_S_PER_N,
+    rotate_record,
+    yield_sideways,
+)
 from pegtube.control.primitives.walls import verify_walls
 from pegtube.control.reading import Reading
 
@@ -172,6 +179,48 @@ def test_the_rotation_records_one_revolution_of_depths():
     turned = np.unwrap(np.radians(prof["alpha_deg"]))
     assert math.degrees(turned[-1] - turned[0]) == pytest.approx(360.0 * (n - 1) / n, abs=1e-6)
     assert not m.state.entered_hole
+
+
+def test_the_sideways_yield_follows_the_force_above_its_threshold_and_no_further_than_its_bound():
+    """Worked by hand: 10 N above the threshold along (0.6, -0.8) moves the set-point
+    10 x YIELD_MM_S_PER_N mm/s that way (capped at YIELD_MAX_MM_S); at the threshold nothing moves;
+    the shift never leaves YIELD_MAX_MM."""
+    pose = ToolPose(0.0, 0.0, 0.0)
+    dt = 0.012
+    at = (0.6 * YIELD_FROM_N, -0.8 * YIELD_FROM_N)
+    none = yield_sideways(np.zeros(2), reading(pose, fz=5.0, lateral=at), dt)
+    assert np.array_equal(none, np.zeros(2))
+    side = YIELD_FROM_N + 10.0
+    step = yield_sideways(np.zeros(2), reading(pose, fz=5.0, lateral=(0.6 * side, -0.8 * side)), dt)
+    v = min(YIELD_MAX_MM_S, 10.0 * YIELD_MM_S_PER_N)
+    assert step == pytest.approx([0.6 * v * dt, -0.8 * v * dt], abs=1e-12)
+    far = np.array([YIELD_MAX_MM, 0.0])
+    capped = yield_sideways(far, reading(pose, fz=5.0, lateral=(side, 0.0)), dt)
+    assert float(np.linalg.norm(capped)) == pytest.approx(YIELD_MAX_MM, abs=1e-12)
+
+
+def test_the_turn_yields_sideways_to_the_edge_pushing_a_stiff_tool_and_records_how_far():
+    """A stiff tool's rim pressed against the edge: the turn's set-points move along the push
+    while it is above YIELD_FROM_N, and stay put once it is below; the turn goes on."""
+    start = (-7.53, -7.2, 1.0, 7.5, 0.0)
+    m = episode(start=start)
+    side = YIELD_FROM_N + 10.0
+    xs = []
+
+    def world(k, t):
+        xs.append((t.x_mm, t.y_mm))
+        push = side if 50 <= k < 80 else 0.0  # the rim on the edge for 30 cycles
+        return reading(t.moved(z_mm=1.0), fz=5.0, lateral=(push, 0.0))
+
+    prof = drive(m, rotate_record(m), world)
+    moved = np.array(xs) - np.array(start[:2])
+    v = min(YIELD_MAX_MM_S, 10.0 * YIELD_MM_S_PER_N)
+    assert moved[50] == pytest.approx([0.0, 0.0], abs=1e-12)  # nothing before the push
+    way = 30 * v * m.cycle.period_s
+    assert way < YIELD_MAX_MM
+    assert moved[-1] == pytest.approx([way, 0.0], abs=1e-9)
+    assert m.res.extra["turn_yield_mm"] == pytest.approx(way, abs=1e-9)
+    assert len(prof["alpha_deg"]) == round(CFG.rotation_time_s / m.cycle.period_s)
 
 
 # --- the insertion -------------------------------------------------------------------------------------
