@@ -1,6 +1,7 @@
 """The MuJoCo cell: fidelity against the exact geometry, the sensor pipeline, and real episodes."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +10,8 @@ import pegtube as pt
 from cli import pegtube_cli
 from pegtube.control import ToolPose
 from pegtube.sim import CellConfig, Imperfections, SimCell, run_episode
+
+ROOT = Path(__file__).resolve().parents[1]
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 FIG5 = (-7.53, -7.2)
@@ -105,6 +108,19 @@ def test_fig5_case_beyond_the_safe_offset_inserts_with_imperfections():
     assert res.success and res.searches == 1
     assert abs(pt.estimation.angle_diff_deg(res.hole_direction_deg, res.true_hole_direction_deg)) < 1.5
     assert res.robot_time_s < 15.0 and res.peak_force_n < 20.0
+
+
+def test_a_stiff_tool_near_the_axis_yields_sideways_in_the_turn_and_inserts_below_30_n():
+    """docs/campaigns/near_axis_stiff_c10.csv, trial 2 (stiff cell, r 9 mm, 0.10 mm clearance,
+    0.09 mm from the axis): held where it was commanded, the rim was pressed against the bore's
+    edge sideways until the force limit (40.2 N in the turn, before the yield,
+    docs/design-notes.md#stiff-yield); yielding, it inserts with proof below 30 N."""
+    from pegtube.campaign.runner import replay_episode
+
+    rep = replay_episode(ROOT / "docs" / "campaigns" / "near_axis_stiff_c10.csv", 2, "depth")
+    assert rep.row["success"] and rep.row["truly_inserted"], rep.row["outcome"]
+    assert rep.row["peak_true_force_n"] <= 30.0
+    assert 0.0 < rep.episode.extra["turn_yield_mm"] <= 0.5
 
 
 def _cli(*args, fresh=False):

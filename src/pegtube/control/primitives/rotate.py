@@ -21,7 +21,7 @@ PHASE = Phase.ROTATE
 #: the turn yields sideways to a sideways force above this [N], at this speed per newton above
 #: it [mm/s/N], at most this fast [mm/s] and this far in all [mm]: a stiff tool near the axis
 #: presses the rim against the bore's edge (38 N sideways with 9 N down, measured); a compliant
-#: tool yields by itself and stays below it (docs/design-notes.md#caught-in-the-mouth)
+#: tool yields by itself and stays below it (docs/design-notes.md#stiff-yield)
 YIELD_FROM_N = 20.0
 YIELD_MM_S_PER_N = 0.1
 YIELD_MAX_MM_S = 1.0
