@@ -194,6 +194,9 @@ def test_the_sideways_yield_follows_the_force_above_its_threshold_and_no_further
     step = yield_sideways(np.zeros(2), reading(pose, fz=5.0, lateral=(0.6 * side, -0.8 * side)), dt)
     v = min(YIELD_MAX_MM_S, 10.0 * YIELD_MM_S_PER_N)
     assert step == pytest.approx([0.6 * v * dt, -0.8 * v * dt], abs=1e-12)
+    for bad in ((math.nan, 0.0), (math.inf, 0.0)):  # a dead or overflowing channel moves nothing
+        moved = yield_sideways(np.zeros(2), reading(pose, fz=5.0, lateral=bad), dt)
+        assert np.array_equal(moved, np.zeros(2))
     far = np.array([YIELD_MAX_MM, 0.0])
     capped = yield_sideways(far, reading(pose, fz=5.0, lateral=(side, 0.0)), dt)
     assert float(np.linalg.norm(capped)) == pytest.approx(YIELD_MAX_MM, abs=1e-12)

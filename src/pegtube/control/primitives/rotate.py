@@ -118,10 +118,11 @@ def rotate_record(m: Episode, stop: ArcStop | None = None) -> Motion[dict[str, l
 def yield_sideways(shift: np.ndarray, r: Reading, period_s: float) -> np.ndarray:
     """A motion's sideways shift after one reading: along a sideways force above
     :data:`YIELD_FROM_N`, within :data:`YIELD_MAX_MM` of where the motion (the turn, the
-    straightening) began."""
+    straightening) began; a reading that is not finite moves nothing (the cycle's checks stop on
+    it)."""
     f = np.array([float(r.guarded[0]), float(r.guarded[1])])
     n = float(np.linalg.norm(f))
-    if n <= YIELD_FROM_N:
+    if not (math.isfinite(n) and n > YIELD_FROM_N):
         return shift
     v = min(YIELD_MAX_MM_S, YIELD_MM_S_PER_N * (n - YIELD_FROM_N))
     out = shift + f / n * v * period_s
