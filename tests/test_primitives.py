@@ -226,6 +226,24 @@ def test_the_turn_yields_sideways_to_the_edge_pushing_a_stiff_tool_and_records_h
     assert len(prof["alpha_deg"]) == round(CFG.rotation_time_s / m.cycle.period_s)
 
 
+def test_a_frozen_sideways_reading_moves_the_turn_half_a_millimetre_and_no_further():
+    """A sensor stuck at a sideways 21 N (whole counts, as a real one's quantised reading can be)
+    for the whole turn: the yield runs to YIELD_MAX_MM and stops there; the turn goes on."""
+    start = (-7.53, -7.2, 1.0, 7.5, 0.0)
+    m = episode(start=start)
+    xs = []
+
+    def world(k, t):
+        xs.append((t.x_mm, t.y_mm))
+        return reading(t.moved(z_mm=1.0), fz=5.0, lateral=(0.0, 21.0))
+
+    prof = drive(m, rotate_record(m), world)
+    moved = np.linalg.norm(np.array(xs) - np.array(start[:2]), axis=1)
+    assert moved.max() == pytest.approx(YIELD_MAX_MM, abs=1e-12)
+    assert m.res.extra["turn_yield_mm"] == pytest.approx(YIELD_MAX_MM, abs=1e-12)
+    assert len(prof["alpha_deg"]) == round(CFG.rotation_time_s / m.cycle.period_s)
+
+
 # --- the insertion -------------------------------------------------------------------------------------
 def test_the_insertion_stops_on_a_jam_force():
     m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
