@@ -20,6 +20,7 @@ from fakes import FakeRobot
 from pegtube.control import Abort, FaultKind, InsertionConfig, Motions, ToolPose
 from pegtube.control.envelope import contact_envelope
 from pegtube.control.primitives import TOUCH_CYCLES
+from pegtube.control.primitives.advance import advance
 from pegtube.control.primitives.descend import guarded_descent
 from pegtube.control.primitives.drop import drop_count, dropped
 from pegtube.control.primitives.insert import insert
@@ -242,6 +243,28 @@ def test_a_frozen_sideways_reading_moves_the_turn_half_a_millimetre_and_no_furth
     assert moved.max() == pytest.approx(YIELD_MAX_MM, abs=1e-12)
     assert m.res.extra["turn_yield_mm"] == pytest.approx(YIELD_MAX_MM, abs=1e-12)
     assert len(prof["alpha_deg"]) == round(CFG.rotation_time_s / m.cycle.period_s)
+
+
+# --- the advance ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("behind", [False, True])
+def test_the_advance_backs_off_an_edge_ahead_but_not_a_wall_behind(behind):
+    """A sideways push above edge_catch_force_n against the slide is an edge ahead: the peg backs
+    off and gives the line up. The same push along the slide comes from a wall behind it (a
+    stiff tool's cap already in the bore's mouth): backing off would press into that wall, so the
+    slide goes on (docs/design-notes.md#stiff-yield)."""
+    m = episode(start=(-2.0, 0.0, 0.0, 0.0, 0.0))
+    push = (1.0 if behind else -1.0) * (CFG.edge_catch_force_n + 5.0)
+    xs = []
+
+    def world(k, t):
+        xs.append(t.x_mm)
+        return reading(t, fz=5.0, lateral=(push, 0.0) if k < 20 else (0.0, 0.0))
+
+    found = drive(m, advance(m, 0.0), world)
+    backed = any(b < a for a, b in itertools.pairwise(xs))
+    assert backed is not behind
+    assert found is behind  # backing off gives the line up; going on, the slide ends over the hole
+    assert (m.res.extra.get("edge_catches", 0) > 0) is not behind
 
 
 # --- the insertion -------------------------------------------------------------------------------------

@@ -20,6 +20,8 @@ PHASE = Phase.ADVANCE
 #: over the hole (a wrong estimate's path crossing it), the peg drops in and meets the far wall
 #: at the fast speed (docs/safety.md, "the advance's fast move")
 FAST_MIN_CONFIDENCE = 0.9
+#: a sideways push whose component along the slide is above this fraction of it comes from behind
+FROM_BEHIND_FRAC = 0.5
 
 
 def advance(m: Episode, direction_deg: float, distance_mm: float | None = None,
@@ -81,7 +83,11 @@ def advance(m: Episode, direction_deg: float, distance_mm: float | None = None,
         r = yield p.moved(x_mm=x, y_mm=y, z_mm=z)
         fz = r.fz_guarded
         lateral = math.hypot(r.guarded[0], r.guarded[1])
-        if not backing and lateral > cfg.edge_catch_force_n:
+        # an edge ahead pushes back against the slide; a push mostly along it comes from a wall
+        # behind (the cap already in the bore's mouth): backing off would press into that wall
+        # (docs/design-notes.md#stiff-yield)
+        from_behind = r.guarded[0] * ux + r.guarded[1] * uy > FROM_BEHIND_FRAC * lateral
+        if not backing and lateral > cfg.edge_catch_force_n and not from_behind:
             # the cap's rim ran into the edge of the bore (the path passes beside the axis by more
             # than the clearance, and a step of the face at the far edge stops it): pressed on,
             # the lateral force would grow at speed x stiffness (docs/safety.md, "edge catches")
