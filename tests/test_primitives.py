@@ -24,12 +24,12 @@ from pegtube.control.primitives.advance import advance
 from pegtube.control.primitives.descend import guarded_descent
 from pegtube.control.primitives.drop import drop_count, dropped
 from pegtube.control.primitives.insert import insert
-from pegtube.control.primitives.rotate import (
+from pegtube.control.primitives.rotate import rotate_record
+from pegtube.control.primitives.sideways import (
     YIELD_FROM_N,
     YIELD_MAX_MM,
     YIELD_MAX_MM_S,
     YIELD_MM_S_PER_N,
-    rotate_record,
     yield_sideways,
 )
 from pegtube.control.primitives.walls import verify_walls
@@ -265,6 +265,23 @@ def test_the_advance_backs_off_an_edge_ahead_but_not_a_wall_behind(behind):
     assert backed is not behind
     assert found is behind  # backing off gives the line up; going on, the slide ends over the hole
     assert (m.res.extra.get("edge_catches", 0) > 0) is not behind
+
+
+def test_a_sensor_frozen_on_a_push_along_the_slide_does_not_make_the_advance_endless():
+    """A sideways reading stuck at a whole 15 N along the slide for the whole advance (above
+    edge_catch_force_n, from behind): no back-off, and the advance still ends within its travel
+    bound, the peg radius."""
+    m = episode(start=(-2.0, 0.0, 0.0, 0.0, 0.0))
+    push = float(math.ceil(CFG.edge_catch_force_n) + 5)
+    xs = []
+
+    def world(k, t):
+        xs.append(t.x_mm)
+        return reading(t, fz=5.0, lateral=(push, 0.0))
+
+    drive(m, advance(m, 0.0), world, max_cycles=5000)
+    assert all(b >= a for a, b in itertools.pairwise(xs))
+    assert max(xs) - (-2.0) <= PEG.radius_mm + 1e-9
 
 
 # --- the insertion -------------------------------------------------------------------------------------

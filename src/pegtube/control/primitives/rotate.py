@@ -6,26 +6,16 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from pegtube.control.arcstop import ArcStop
 from pegtube.control.outcome import Abort, FaultKind
 from pegtube.control.phase import Phase
+from pegtube.control.primitives.sideways import Sideways
 
 if TYPE_CHECKING:
     from pegtube.control.cycle import Motion
     from pegtube.control.episode import Episode
-    from pegtube.control.reading import Reading
 
 PHASE = Phase.ROTATE
-#: the turn yields sideways to a sideways force above this [N], at this speed per newton above
-#: it [mm/s/N], at most this fast [mm/s] and this far in all [mm]: a stiff tool near the axis
-#: presses the rim against the bore's edge (38 N sideways with 9 N down, measured); a compliant
-#: tool yields by itself and stays below it (docs/design-notes.md#stiff-yield)
-YIELD_FROM_N = 20.0
-YIELD_MM_S_PER_N = 0.1
-YIELD_MAX_MM_S = 1.0
-YIELD_MAX_MM = 0.5
 PROFILE_KEYS = ("alpha_deg", "depth_mm", "fz_raw_n", "fz_filtered_n", "time_s")
 
 
@@ -35,8 +25,9 @@ def rotate_record(m: Episode, stop: ArcStop | None = None) -> Motion[dict[str, l
     With ``stop`` (``rotation_stop = "confident"``) the rotation ends as soon as its rule is met;
     the arc turned is ``res.extra["rotation_arc_deg"]``. If the peg sinks into the hole on the way
     (a start near the axis), the turn ends and ``m.state.entered_hole`` says so. Pressed sideways
-    above :data:`YIELD_FROM_N` (a stiff tool's rim against the bore's edge), the turn yields that
-    way (:func:`yield_sideways`); how far is ``res.extra["turn_yield_mm"]``.
+    above :data:`~pegtube.control.primitives.sideways.YIELD_FROM_N` (a stiff tool's rim against
+    the bore's edge), the turn yields that way (:class:`~pegtube.control.primitives.sideways.Sideways`);
+    how far is ``res.extra["turn_yield_mm"]``.
 
     Raises:
         Abort: (no contact) when the force is gone for long without the peg sinking: the tube
@@ -61,12 +52,11 @@ def rotate_record(m: Episode, stop: ArcStop | None = None) -> Motion[dict[str, l
     if stop is not None:
         stop.start(a0)
     turned = 0.0
-    shift = np.zeros(2)
+    side = Sideways()
     for k in range(n):
         z += adm.dz_mm(fz, c.period_s)
-        r = yield p.moved(x_mm=p.x_mm + float(shift[0]), y_mm=p.y_mm + float(shift[1]), z_mm=z,
-                          azimuth_deg=(a0 + 360.0 * (k + 1) / n) % 360.0)
-        shift = yield_sideways(shift, r, c.period_s)
+        r = yield side.moved(p, z_mm=z, azimuth_deg=(a0 + 360.0 * (k + 1) / n) % 360.0)
+        side.follow(r, c.period_s)
         fz = r.fz
         # the rolling peg never leaves the edge: a long loss of contact means the tube is not
         # under the peg any more; sinking with its whole cap below the face while it still
@@ -104,9 +94,9 @@ def rotate_record(m: Episode, stop: ArcStop | None = None) -> Motion[dict[str, l
             c.log(f"the fits of the arc agree after {turned:.0f} deg of the turn: rotation stopped")
             break
         c.check_time(t_end)
-    if np.any(shift):
-        c.log(f"the turn yielded {float(np.linalg.norm(shift)):.3f} mm sideways to the edge's push")
-        c.res.extra["turn_yield_mm"] = float(np.linalg.norm(shift))
+    if side.mm > 0:
+        c.log(f"the turn yielded {side.mm:.3f} mm sideways to the edge's push")
+        c.res.extra["turn_yield_mm"] = side.mm
     if stop is not None:
         stop.cancel()
         c.res.extra["rotation_arc_deg"] = turned
@@ -114,17 +104,3 @@ def rotate_record(m: Episode, stop: ArcStop | None = None) -> Motion[dict[str, l
     c.res.profile = prof
     return prof
 
-
-def yield_sideways(shift: np.ndarray, r: Reading, period_s: float) -> np.ndarray:
-    """A motion's sideways shift after one reading: along a sideways force above
-    :data:`YIELD_FROM_N`, within :data:`YIELD_MAX_MM` of where the motion (the turn, the
-    straightening) began; a reading that is not finite moves nothing (the cycle's checks stop on
-    it)."""
-    f = np.array([float(r.guarded[0]), float(r.guarded[1])])
-    n = float(np.linalg.norm(f))
-    if not (math.isfinite(n) and n > YIELD_FROM_N):
-        return shift
-    v = min(YIELD_MAX_MM_S, YIELD_MM_S_PER_N * (n - YIELD_FROM_N))
-    out = shift + f / n * v * period_s
-    way = float(np.linalg.norm(out))
-    return out * (YIELD_MAX_MM / way) if way > YIELD_MAX_MM else out

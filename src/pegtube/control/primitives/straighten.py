@@ -9,7 +9,7 @@ import numpy as np
 
 from pegtube.control.phase import Phase
 from pegtube.control.primitives.hold import hold_force
-from pegtube.control.primitives.rotate import yield_sideways
+from pegtube.control.primitives.sideways import Sideways
 from pegtube.control.robot import tool_axis
 
 if TYPE_CHECKING:
@@ -53,7 +53,7 @@ def straighten(m: Episode, force_control: bool, to_deg: tuple[float, float] | No
         return math.sin(math.acos(max(-1.0, min(1.0, float(n @ n1)))))
 
     prev_n = n0
-    shift = np.zeros(2)
+    side = Sideways()
     for k in range(steps):
         s = (k + 1) / steps
         if ang > 1e-12:  # slerp of the peg axis
@@ -65,11 +65,10 @@ def straighten(m: Episode, force_control: bool, to_deg: tuple[float, float] | No
         if force_control:
             z += r * (rel_sin(n) - rel_sin(prev_n))
             z += adm.dz_mm(fz, c.period_s)
-        rd = yield p.moved(x_mm=p.x_mm + float(shift[0]), y_mm=p.y_mm + float(shift[1]), z_mm=z,
-                           tilt_deg=tilt, azimuth_deg=az)
+        rd = yield side.moved(p, z_mm=z, tilt_deg=tilt, azimuth_deg=az)
         fz = rd.fz_guarded
         if force_control:  # on the edge, a stiff tool yields to its push as in the turn
-            shift = yield_sideways(shift, rd, c.period_s)
+            side.follow(rd, c.period_s)
         prev_n = n
     if force_control:
         yield from hold_force(m, min(0.25, cfg.settle_time_s))
