@@ -93,8 +93,9 @@ def test_a_crooked_peg_on_the_papers_tube_inserts_with_proof():
 @pytest.mark.slow
 def test_a_tube_tilt_a_grasp_offset_could_make_is_not_followed_when_the_cell_says_so():
     """docs/campaigns/grasp_nist8*.csv, trial 39 (grasp offset 0.36 mm, tilt 0.05 deg): the offset's
-    first harmonic is fitted as a 0.75 deg tube tilt; followed, the NIST 8 mm peg jams 8.9 mm in;
-    with ``grasp_tolerance_mm = 0.5`` it stays vertical and inserts."""
+    first harmonic is fitted as a 0.75 deg tube tilt; followed, the NIST 8 mm peg stalls 8.9 mm in
+    (a jam before the wedge turn) and goes in only once it has turned with the moment; with
+    ``grasp_tolerance_mm = 0.5`` it stays vertical and inserts without stalling."""
     from pathlib import Path
 
     from pegtube.campaign.runner import replay_episode
@@ -104,9 +105,12 @@ def test_a_tube_tilt_a_grasp_offset_could_make_is_not_followed_when_the_cell_say
     assert told.episode.success and told.episode.extra["truly_inserted"], told.episode.outcome
     assert any("within what a grasp offset of 0.5 mm makes" in line for line in told.episode.log)
     assert told.row["outcome"] == told.stored["outcome"] == "inserted"
+    assert not any("turns about its cap" in line for line in told.episode.log)
     untold = replay_episode(docs / "grasp_nist8.csv", 39, "depth")
-    assert not untold.episode.success and untold.episode.fault == "jam"
     assert any("tube axis tilted 0.75 deg" in line for line in untold.episode.log)
+    stalled = [line for line in untold.episode.log if "turns about its cap" in line]
+    assert stalled and "no progress at 8.9" in stalled[0], stalled
+    assert untold.episode.success and untold.episode.extra["truly_inserted"], untold.episode.outcome
 
 
 def _flat_turn_heights(grasp: Grasp, tilt_deg: float, r_mm: float, azimuths_deg: np.ndarray) -> np.ndarray:
@@ -180,9 +184,11 @@ def test_the_robot_shown_as_its_peg_goes_where_the_peg_is_told(target):
 
 @pytest.mark.slow
 def test_a_grasp_measured_on_the_plate_lets_the_crooked_nist_peg_in():
-    """docs/campaigns/grasp_nist8*.csv, trial 1 (grasp tilt 0.65 deg, offset 0.05 mm): unmeasured, it jams
-    11 mm in; measured first on the plate (two turns), the episode runs on the robot shown as its
-    peg and inserts with proof, the estimate within 0.15 mm and 0.35 deg of the truth."""
+    """docs/campaigns/grasp_nist8*.csv, trial 1 (grasp tilt 0.65 deg, offset 0.05 mm): unmeasured, it
+    stalls 11 mm in and goes in once it has turned with the moment (it jammed there before the
+    wedge turn); measured first on the plate (two turns), the episode runs on the robot shown as
+    its peg and inserts with proof without stalling, the estimate within 0.15 mm and 0.35 deg of
+    the truth."""
     from pathlib import Path
 
     from pegtube.campaign.runner import find_trial, replay_episode
@@ -202,8 +208,11 @@ def test_a_grasp_measured_on_the_plate_lets_the_crooked_nist_peg_in():
                                          @ tool_axis(truth["tilt_deg"], truth["tilt_azimuth_deg"]), -1, 1)))
     assert err < 0.35
     assert res.extra["grasp_calibration_s"] > 10.0  # two turns, not counted in the episode's time
+    assert not any("turns about its cap" in line for line in res.log)
     untold = replay_episode(docs / "grasp_nist8.csv", 1, "depth")
-    assert not untold.episode.success and untold.episode.fault == "jam"
+    stalled = [line for line in untold.episode.log if "turns about its cap" in line]
+    assert stalled and "no progress at 11.0" in stalled[0], stalled
+    assert untold.episode.success and untold.episode.extra["truly_inserted"], untold.episode.outcome
 
 
 @pytest.mark.slow

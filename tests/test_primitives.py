@@ -33,7 +33,9 @@ from pegtube.control.primitives.sideways import (
     yield_sideways,
 )
 from pegtube.control.primitives.walls import verify_walls
+from pegtube.control.primitives.wedge import WEDGE_FROM_NM, WEDGE_MAX_DEG, WEDGE_MAX_S, WedgeTurn
 from pegtube.control.reading import Reading
+from pegtube.control.robot import tool_axis
 
 PEG, TUBE = pt.Peg(9.42), pt.Tube(9.70, 12.65)
 CFG = InsertionConfig(surface_z_mm=0.0)
@@ -46,8 +48,9 @@ def episode(start=(0.0, 0.0, 3.0, 0.0, 0.0), cfg=CFG, tube=TUBE, peg=PEG) -> Mot
     return m
 
 
-def reading(pose: ToolPose, fz: float = 0.0, lateral=(0.0, 0.0), guarded_fz: float | None = None) -> Reading:
-    f = np.array([lateral[0], lateral[1], fz, 0.0, 0.0, 0.0])
+def reading(pose: ToolPose, fz: float = 0.0, lateral=(0.0, 0.0), guarded_fz: float | None = None,
+            moment=(0.0, 0.0, 0.0)) -> Reading:
+    f = np.array([lateral[0], lateral[1], fz, *moment])
     g = f.copy()
     if guarded_fz is not None:
         g[2] = guarded_fz
@@ -311,6 +314,82 @@ def test_the_insertion_stops_when_pushing_makes_no_progress():
     assert exc.value.kind is FaultKind.JAM and "no progress" in str(exc.value)
     stuck_at = 2.0 / CFG.insert_speed_mm_s / m.cycle.period_s
     assert len(cycles) <= stuck_at + 2 * CFG.jam_time_s / m.cycle.period_s + 5
+
+
+def _angle_deg(a, b) -> float:
+    return math.degrees(math.acos(min(1.0, float(a @ b) / float(np.linalg.norm(a) * np.linalg.norm(b)))))
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["the wall's couple", "a couple the wrong way"])
+def test_a_wedged_peg_turns_about_its_cap_with_the_moment_and_goes_in(sign):
+    """A scripted wedge: the bore's axis is 0.6 deg off the insertion's (azimuth 77 deg); 6 mm in,
+    a peg more than 0.3 deg off it is held, pressing, and the wall's two pushes make a couple
+    about the cap that would turn it toward the bore's axis (24 N m/rad, 0.25 N m at 0.6 deg, as
+    measured in a MuJoCo wedge). Yielding to it, the peg turns about its cap (the commanded cap
+    stays where the push has come) and goes in to the depth. A couple the wrong way turns it
+    away, by at most WEDGE_MAX_DEG, and then it is a jam."""
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    m.state.measured_surface_z_mm = 0.0
+    bore = tool_axis(0.6, 77.0)
+    axes, caps = [], []
+
+    def world(k, t):
+        a = tool_axis(t.tilt_deg, t.azimuth_deg)
+        axes.append(a)
+        caps.append((t.x_mm, t.y_mm, t.z_mm))
+        if _angle_deg(a, bore) > 0.3 and t.z_mm < -6.0:
+            across = np.cross(a, bore)
+            couple = sign * 24.0 * across / np.linalg.norm(across) * math.radians(_angle_deg(a, bore))
+            return reading(t.moved(z_mm=-6.0), fz=CFG.insert_force_n, moment=tuple(couple))
+        return reading(t, fz=1.0)
+
+    if sign < 0:
+        with pytest.raises(Abort, match="after turning"):
+            drive(m, insert(m), world)
+        assert _angle_deg(axes[-1], np.array([0.0, 0.0, 1.0])) == pytest.approx(WEDGE_MAX_DEG, abs=0.05)
+        return
+    drive(m, insert(m), world)
+    assert m.cycle.last.z_mm == pytest.approx(-CFG.insert_depth_mm, abs=0.06)
+    assert _angle_deg(axes[-1], bore) <= 0.3  # turned toward the bore's axis, 0.6 deg off at first
+    up = np.array([0.0, 0.0, 1.0])
+    turning = [c for c, a in zip(caps, axes, strict=True) if _angle_deg(a, up) > 1e-6 and c[2] > -6.1]
+    assert turning and max(math.hypot(x, y) for x, y, _ in turning) < 1e-9  # about the cap, not the wrist
+    # then the push goes on along the turned axis: the cap 6 mm further drifts with it
+    x, y, z = caps[-1]
+    drift_deg = math.degrees(math.atan2(math.hypot(x, y), -6.0 - z))
+    assert drift_deg == pytest.approx(_angle_deg(axes[-1], up), abs=0.05)
+
+
+def test_an_insertion_that_goes_in_never_turns():
+    """No stall, no turn: every set-point has the insertion's axis, whatever the moment reads."""
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    m.state.measured_surface_z_mm = 0.0
+    tilts = []
+
+    def world(k, t):
+        tilts.append((t.tilt_deg, t.azimuth_deg))
+        return reading(t, fz=1.0, moment=(0.4, -0.3, 0.0))
+
+    drive(m, insert(m), world)
+    assert set(tilts) == {(0.0, 0.0)}
+
+
+def test_the_wedge_turn_ignores_a_moment_it_cannot_use_and_stops_at_its_bounds():
+    """Before it is engaged, on a twist about the axis, below the dead band or not finite, it turns
+    nothing; a sensor frozen on a moment in whole counts turns it at most WEDGE_MAX_DEG, for at
+    most WEDGE_MAX_S."""
+    up = np.array([0.0, 0.0, 1.0])
+    w = WedgeTurn(up)
+    assert not w.follow(np.array([0.3, 0.0, 0.0]), 0.012)  # not engaged
+    w.engage()
+    for bad in ([0.0, 0.0, 2.0], [WEDGE_FROM_NM * 0.9, 0.0, 0.0], [math.nan, 0.1, 0.0], [math.inf, 0.0, 0.0]):
+        assert not w.follow(np.array(bad), 0.012)
+    assert w.turned_deg == 0.0
+    counts, per_nm = 300_000, 1_000_000  # an ATI box's torque counts and its counts per N m
+    turning = [w.follow(np.array([counts / per_nm, 0.0, 0.0]), 0.012) for _ in range(2000)]
+    assert 0 < sum(turning) * 0.012 <= WEDGE_MAX_S + 1e-9
+    assert w.turned_deg == pytest.approx(WEDGE_MAX_DEG, abs=0.05)
+    assert w.axis[1] < 0 and abs(w.axis[0]) < 1e-12  # a moment about +x turns the top toward -y
 
 
 @pytest.mark.parametrize("peg", [pt.Peg(9.42, chamfer_mm=0.5), PEG], ids=["chamfered", "sharp"])

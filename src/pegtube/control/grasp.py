@@ -16,12 +16,13 @@ the peg's cap and axis, set-points are turned into the tool's.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from pegtube.control.robot import Robot, ToolPose, Wrench, rot_from_tool, tool_axis
+from pegtube.units import M_PER_MM
 
 
 @dataclass(frozen=True)
@@ -121,4 +122,12 @@ class GraspCorrected:
         self.robot.command(ToolPose(float(tcp[0]), float(tcp[1]), float(tcp[2]), tilt, az))
 
     def read_wrench(self, filtered: bool = True) -> Wrench:
-        return self.robot.read_wrench(filtered)
+        """The robot's wrench with its moments moved from the tool point to the peg's cap."""
+        w = self.robot.read_wrench(filtered)
+        if not self._o.any():
+            return w
+        m = self.robot.read_pose()
+        f = np.asarray(w.force_n, dtype=float)
+        cap_m = rot_from_tool(m.tilt_deg, m.azimuth_deg) @ self._o * M_PER_MM  # the cap from the tool point
+        t = np.asarray(w.torque_nm, dtype=float) - np.cross(cap_m, f)
+        return replace(w, torque_nm=(float(t[0]), float(t[1]), float(t[2])))

@@ -45,7 +45,9 @@ class ToolPose:
 
 @dataclass(frozen=True)
 class Wrench:
-    """Force and torque that the environment applies to the tool, in the base frame.
+    """Force and torque that the environment applies to the tool, in the base frame, the
+    moments about the tool point (a UR's TCP wrench; an external sensor's are moved there by its
+    mount offset, :mod:`pegtube.sensors.combined`).
 
     ``force_n[2] > 0`` means the tube pushes the peg up.
 
@@ -179,7 +181,11 @@ def pose_is_finite(p: ToolPose) -> bool:
 
 def tool_from_rot(R: np.ndarray) -> tuple[float, float]:
     """(tilt, azimuth) [deg] of the peg axis R e_z."""
-    n = R[:, 2]
+    return tool_from_axis(R[:, 2])
+
+
+def tool_from_axis(n: np.ndarray) -> tuple[float, float]:
+    """(tilt, azimuth) [deg] of a unit peg axis (pointing up along the peg)."""
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(n[2])))))
     az = math.degrees(math.atan2(float(n[1]), float(n[0]))) % 360.0 if tilt > 1e-6 else 0.0
     return tilt, az

@@ -156,6 +156,9 @@ class SimCell:
                             grasp_offset_mm=cfg.grasp.offset_mm)
         warm_up()  # the first cycle must not load a kernel: a peer playing a controller keeps time
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(peg, tube, scene))
+        #: the F/T site's height above the tool point (the peg's nominal cap centre) [m]: the
+        #: robot link reports moments about the tool point, like a UR's TCP wrench
+        self._lever_m = m_from_mm(scene.peg_length_mm)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._qadr = {j: m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
@@ -188,6 +191,9 @@ class SimCell:
         self._weight = self._sensor_world()  # what the physics reads in free air: the tool's weight
         # a tared sensor subtracts it; with the tool-gravity fault the controller must tare itself
         self._tare = np.zeros(6) if cfg.faults.tool_gravity else self._weight.copy()
+        lever = self.data.site_xmat[self._site].reshape(3, 3)[:, 2] * self._lever_m
+        self._tare_tcp = self._tare.copy()
+        self._tare_tcp[3:] += np.cross(lever, self._tare[:3])
         self._mocap0 = self.data.mocap_pos[0].copy()
         self._tube_shifted = False
         self.tube_shift_skipped = False  # the tube-moved fault found the peg in the bore
@@ -331,9 +337,12 @@ class SimCell:
         # the true force on the tool at the sensor's mount, every physics step (1 kHz)
         self.cycle_true_force_n = float(np.max(np.linalg.norm((self._weight - block)[:, :3], axis=1)))
         self.peak_true_force_n = max(self.peak_true_force_n, self.cycle_true_force_n)
+        # the moments moved from the F/T site down to the tool point: M_tcp = M_site + lever x F
+        tcp = block.copy()
+        tcp[:, 3:] += np.cross(R[:, :, 2] * self._lever_m, block[:, :3])
         # the DAQ samples every physics step (1 kHz): noise, resolution, real-time low-pass;
         # the controller reads the latest raw and filtered samples once per period (83.33 Hz)
-        raw = self._tare - block  # the environment's force on the tool (and the weight, untared)
+        raw = self._tare_tcp - tcp  # the environment's wrench on the tool (and the weight, untared)
         flt = self.config.faults
         if any(flt.ft_offset_n) or flt.ft_drift_n_per_s:
             off = np.array(flt.ft_offset_n) + np.array([0.0, 0.0, flt.ft_drift_n_per_s * self._t])

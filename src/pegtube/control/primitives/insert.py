@@ -11,7 +11,8 @@ from pegtube.control.force import Admittance
 from pegtube.control.outcome import Abort, FaultKind
 from pegtube.control.phase import Phase
 from pegtube.control.primitives.walls import Probes, proof_nominal_s, wall_probes
-from pegtube.control.robot import tool_axis
+from pegtube.control.primitives.wedge import WedgeTurn
+from pegtube.control.robot import tool_axis, tool_from_axis
 from pegtube.control.state import WallProof
 
 if TYPE_CHECKING:
@@ -76,12 +77,20 @@ def insert(m: Episode) -> Motion[None]:
     cone_mm = m.peg.chamfer_height_mm + 0.5
     max_yield = m.peg.chamfer_mm + m.tube.inner_radius_mm - m.peg.radius_mm
     yielded = np.zeros(3)
+    wedge = WedgeTurn(axis)
+    path = start.copy()  # once the wedge turn is engaged: where the push along its axis has come
+    tilt_deg, azimuth_deg = st.tube_axis_deg
     while True:
+        s_was = s
         s = min(s_target, s - adm.dz_mm(f_ax, c.period_s))
-        base = start - axis * s + yielded
+        if wedge.engaged:
+            path = path - wedge.axis * (s - s_was)
+            base = path + yielded
+        else:
+            base = start - axis * s + yielded
         x, y, z = base + lateral
-        r = yield p.moved(x_mm=float(x), y_mm=float(y), z_mm=float(z), tilt_deg=st.tube_axis_deg[0],
-                          azimuth_deg=st.tube_axis_deg[1])
+        r = yield p.moved(x_mm=float(x), y_mm=float(y), z_mm=float(z), tilt_deg=tilt_deg,
+                          azimuth_deg=azimuth_deg)
         pos = np.array([r.pose.x_mm, r.pose.y_mm, r.pose.z_mm])
         s_meas = float((start - pos) @ axis)
         f_ax = r.along(axis)
@@ -102,10 +111,21 @@ def insert(m: Episode) -> Motion[None]:
             n = float(np.linalg.norm(yielded))
             if n > max_yield:
                 yielded *= max_yield / n
+        if wedge.follow(np.asarray(r.guarded[3:], dtype=float), c.period_s):
+            tilt_deg, azimuth_deg = tool_from_axis(wedge.axis)
+            hist.clear()  # the stall window starts again once the turn stops
         if (len(hist) == window and hist[-1] - hist[0] < 0.05
                 and f_ax > 0.5 * cfg.insert_force_n and s_meas < s_target - 0.05):
-            raise Abort(f"jammed during insertion at {s_meas:.3f} mm in: no progress for "
-                        f"{cfg.jam_time_s:g} s while pushing with {f_ax:.1f} N", FaultKind.JAM)
+            if wedge.engaged:
+                turned = (f" after turning {wedge.turned_deg:.2f} deg with the moment" if wedge.turned_deg
+                          else "")
+                raise Abort(f"jammed during insertion at {s_meas:.3f} mm in: no progress for "
+                            f"{cfg.jam_time_s:g} s while pushing with {f_ax:.1f} N{turned}", FaultKind.JAM)
+            wedge.engage()
+            path = start - axis * s
+            hist.clear()
+            c.log(f"no progress at {s_meas:.3f} mm in while pushing with {f_ax:.1f} N: the peg turns about "
+                  "its cap with the moment on it")
         if probes is not None and found is None:
             try:
                 lateral = probes.send((r, base))
@@ -121,8 +141,9 @@ def insert(m: Episode) -> Motion[None]:
     depth = surf_ref - c.last.z_mm
     m.evidence.depth_below_surface_mm = depth
     m.evidence.depth_reference = "measured" if st.measured_surface_z_mm is not None else "given"
+    turned = f", the axis turned {wedge.turned_deg:.2f} deg with the moment" if wedge.engaged else ""
     c.log(f"inserted to z = {c.last.z_mm:.3f} mm, {depth:.3f} mm below the {m.evidence.depth_reference} "
-          "surface")
+          f"surface{turned}")
     if found is not None:
         found.during_insertion = True
         found.centre_xy_mm = (c.cmd.x_mm, c.cmd.y_mm)

@@ -1,0 +1,81 @@
+"""Turning a wedged peg with the moment on it: what a remote-centre-compliance wrist does by
+itself, done by the controller once an insertion stops making progress
+(docs/design-notes.md#wedge-turn).
+
+A rigid peg tilted from the bore's axis by more than about the diametral clearance over the
+inserted length touches the wall at its cap on one side and at the mouth on the other: the
+wall's two pushes make a couple about the cap, and pushing harder only wedges it tighter. The
+couple turns the peg toward the axis if the tool yields to it about the cap (Whitney's
+compliance centre at the tip). The controller does that here: about the cap, at a rate
+proportional to the moment across the axis above a dead band, bounded in rate, in angle and in
+time, and only after the insertion has stalled, so an insertion that goes in is not touched.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: a moment across the axis about the cap below this turns nothing [N m]: the moment of a free
+#: slide (the wall's friction at the cap) stays below it; a wedge of the NIST 8 mm peg 10 mm in
+#: with 16 N along the axis read 0.25 N m
+WEDGE_FROM_NM = 0.05
+#: the turn's rate per N m above the dead band [deg/s/(N m)], its limit [deg/s], the most it
+#: turns in all [deg] (a crooked grasp's tilt left after its calibration is within 0.6 deg) and
+#: the longest it may hold the jam check off, summed over the insertion [s]
+WEDGE_DEG_S_PER_NM = 8.0
+WEDGE_MAX_DEG_S = 2.0
+WEDGE_MAX_DEG = 1.5
+WEDGE_MAX_S = 2.0
+#: a cycle that turns the axis less than this does not count as turning [deg]
+_TURNING_DEG = 1e-4
+
+
+class WedgeTurn:
+    """The axis of an insertion, turned about the cap with the moment once it is engaged.
+
+    Args:
+        axis: the insertion's axis (unit, up the peg).
+    """
+
+    def __init__(self, axis: np.ndarray) -> None:
+        self.axis0 = np.asarray(axis, dtype=float)
+        self.axis = self.axis0.copy()
+        self.engaged = False
+        self.busy_s = 0.0
+
+    @property
+    def turned_deg(self) -> float:
+        """How far the axis has turned from the insertion's [deg]."""
+        return math.degrees(math.acos(max(-1.0, min(1.0, float(self.axis @ self.axis0)))))
+
+    def engage(self) -> None:
+        """Start following the moment (the insertion has stalled)."""
+        self.engaged = True
+
+    def follow(self, moment_nm: np.ndarray, period_s: float) -> bool:
+        """Turn the axis after one reading's moment about the cap; whether it turned.
+
+        Nothing turns before :meth:`engage`, on a moment that is not finite, below the dead band,
+        beyond :data:`WEDGE_MAX_DEG` or after :data:`WEDGE_MAX_S` of turning.
+        """
+        if not self.engaged or self.busy_s >= WEDGE_MAX_S:
+            return False
+        m = np.asarray(moment_nm, dtype=float)
+        if not np.isfinite(m).all():
+            return False
+        across = m - self.axis * float(m @ self.axis)
+        n = float(np.linalg.norm(across))
+        if n <= WEDGE_FROM_NM:
+            return False
+        rate_deg_s = min(WEDGE_MAX_DEG_S, WEDGE_DEG_S_PER_NM * (n - WEDGE_FROM_NM))
+        w = across / n * math.radians(rate_deg_s) * period_s  # the rotation vector of the cycle
+        turned = self.axis + np.cross(w, self.axis)
+        turned /= np.linalg.norm(turned)
+        if math.degrees(math.acos(max(-1.0, min(1.0, float(turned @ self.axis0))))) > WEDGE_MAX_DEG:
+            return False
+        moved = math.degrees(math.acos(max(-1.0, min(1.0, float(turned @ self.axis))))) > _TURNING_DEG
+        self.axis = turned
+        self.busy_s += period_s
+        return moved
