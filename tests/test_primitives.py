@@ -270,6 +270,45 @@ def test_the_advance_backs_off_an_edge_ahead_but_not_a_wall_behind(behind):
     assert (m.res.extra.get("edge_catches", 0) > 0) is not behind
 
 
+def test_the_advance_does_not_push_on_into_a_rise_the_spike_guard_holds_back():
+    """A stiff tool meets an edge: the reading jumps (fz 15 N, 12 N sideways) and the spike guard
+    holds its last value (4 N, nothing sideways) for two readings. On the held value the loop
+    would push down and slide on, and the real force would grow (30.5 N true, measured); it holds
+    its height and its place instead, then, once the guard lets the rise through, it lifts and
+    backs off the edge."""
+    m = episode(start=(-2.0, 0.0, 0.0, 0.0, 0.0))
+    sets = []
+
+    def world(k, t):
+        sets.append(t)
+        if 30 <= k < 32:  # the rise, held back by the guard
+            f = reading(t, fz=15.0, lateral=(-12.0, 0.0))
+            return Reading(t, f.force, np.array([0.0, 0.0, 4.0, 0.0, 0.0, 0.0]), f.raw, 0.0)
+        if 32 <= k < 40:  # let through
+            return reading(t, fz=15.0, lateral=(-12.0, 0.0))
+        return reading(t, fz=5.0)
+
+    drive(m, advance(m, 0.0), world)
+    before, held = sets[30], sets[31:33]
+    assert sets[29].x_mm < before.x_mm  # it was sliding
+    assert all(h.z_mm == before.z_mm and h.x_mm == before.x_mm for h in held)  # on 4 N: no lower
+    assert sets[34].z_mm > before.z_mm and sets[34].x_mm < before.x_mm  # then lifts and backs off
+
+
+def test_the_admittance_holds_its_height_on_a_rise_held_back_and_moves_on_a_fall():
+    """Guarded below the target and the reading above: no lower, and the integral waits. A reading
+    below the target (a drop the guard holds back) or a guarded force above it moves as before."""
+    from pegtube.control import Admittance
+
+    a, b = Admittance(), Admittance()
+    assert a.dz_mm(1.0, 0.012, 15.0) == 0.0
+    assert a.dz_mm(1.0, 0.012) == b.dz_mm(1.0, 0.012) < 0.0  # the integral did not move while held
+    assert Admittance().dz_mm(1.0, 0.012, 0.0) == Admittance().dz_mm(1.0, 0.012) < 0.0
+    assert Admittance().dz_mm(9.0, 0.012, 15.0) == Admittance().dz_mm(9.0, 0.012) > 0.0
+    with pytest.raises(ValueError):
+        Admittance().dz_mm(math.nan, 0.012, 15.0)
+
+
 def test_a_sensor_frozen_on_a_push_along_the_slide_does_not_make_the_advance_endless():
     """A sideways reading stuck at a whole 15 N along the slide for the whole advance (above
     edge_catch_force_n, from behind): no back-off, and the advance still ends within its travel

@@ -237,7 +237,7 @@ class Cycle:
             r = yield p.moved(z_mm=z)
             held += 1
             if contact:
-                z += adm.dz_mm(r.fz_guarded, self.period_s)
+                z += adm.dz_mm(r.fz_guarded, self.period_s, r.fz)
         self.res.extra["held_cycles"] = self.res.extra.get("held_cycles", 0) + held
         return fut.result()
 

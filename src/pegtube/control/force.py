@@ -42,8 +42,15 @@ class Admittance:
         """Forget the integral (at the start of a new contact phase)."""
         self._integral = 0.0
 
-    def dz_mm(self, fz_n: float, dt_s: float) -> float:
+    def dz_mm(self, fz_n: float, dt_s: float, unguarded_n: float | None = None) -> float:
         """Height change for one period given the measured force along the axis.
+
+        ``unguarded_n`` is the same force before the spike guard, where ``fz_n`` is the guarded
+        one (the loops on the flat face): while it reads above the target and the guarded force
+        below, the height is held, not lowered, and the integral waits. The guard holds a jump
+        back for up to two readings; a real fast rise (a stiff tool meeting an edge) would grow
+        under a loop that went on pushing down on the held value (docs/design-notes.md#held-rise).
+        A spike only holds the peg still for as long.
 
         Raises:
             ValueError: on a non-finite force: a NaN must stop the loop, never move it (clipping a
@@ -52,6 +59,9 @@ class Admittance:
         if not math.isfinite(fz_n):
             raise ValueError(f"admittance: non-finite force {fz_n!r}")
         e = (fz_n - self.force_n) / self.damping_n_s_per_mm
+        if (unguarded_n is not None and unguarded_n > self.force_n > fz_n
+                and e + self._integral < 0.0):
+            return 0.0  # a rise the guard holds back: do not push on into it
         if self.integral_time_s is not None:
             self._integral += e * dt_s / self.integral_time_s
             # anti-windup: the integral alone may not exceed the speed limit

@@ -69,20 +69,23 @@ def advance(m: Episode, direction_deg: float, distance_mm: float | None = None,
     t_end = c.time_budget(fast_mm / cfg.move_speed_mm_s + limit / cfg.advance_speed_mm_s)
     x, y = p.x_mm, p.y_mm
     travelled, below, z_on = 0.0, 0, z_face
-    fz = c.last_fz()
-    backing = False
+    fz, fz_seen = c.last_fz(), None
+    backing = held_back = False
     while travelled < limit:
         v = cfg.move_speed_mm_s if travelled < fast_mm else cfg.advance_speed_mm_s
         if backing:
             v = -cfg.advance_speed_mm_s
+        elif held_back:  # a sideways rise the guard holds back: do not slide on into it
+            v = 0.0
         step = v * c.period_s
         x += ux * step
         y += uy * step
         travelled += step
-        z += adm.dz_mm(fz, c.period_s)
+        z += adm.dz_mm(fz, c.period_s, fz_seen)
         r = yield p.moved(x_mm=x, y_mm=y, z_mm=z)
-        fz = r.fz_guarded
+        fz, fz_seen = r.fz_guarded, r.fz
         lateral = math.hypot(r.guarded[0], r.guarded[1])
+        held_back = lateral <= cfg.edge_catch_force_n < math.hypot(r.force[0], r.force[1])
         # an edge ahead pushes back against the slide; a push mostly along it comes from a wall
         # behind (the cap already in the bore's mouth): backing off would press into that wall
         # (docs/design-notes.md#stiff-yield)

@@ -63,8 +63,8 @@ def guarded_descent(m: Episode, tilted: bool, tilt_deg: float | None = None,
                         "the contact, or the tube is not where expected", FaultKind.NO_CONTACT)
         if zm < floor:
             return False
-        if cfg.fast_descent and r.fz_guarded < cfg.touch_force_n:
+        if cfg.fast_descent and max(r.fz, r.fz_guarded) < cfg.touch_force_n:
             z -= cfg.descent_speed_mm_s * c.period_s  # free space: at the budget's speed
         else:
-            z += adm.dz_mm(r.fz_guarded, c.period_s)
+            z += adm.dz_mm(r.fz_guarded, c.period_s, r.fz)
         c.check_time(t_end)

@@ -29,5 +29,5 @@ def hold_force(m: Episode, duration_s: float, phase: Phase | None = None) -> Mot
     r = None
     for _ in range(max(1, round(duration_s / c.period_s))):
         if r is not None:
-            z += adm.dz_mm(r.fz_guarded, c.period_s)
+            z += adm.dz_mm(r.fz_guarded, c.period_s, r.fz)
         r = yield p.moved(z_mm=z)

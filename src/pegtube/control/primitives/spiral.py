@@ -34,19 +34,22 @@ def spiral(m: Episode, pitch_mm: float, speed_mm_s: float, max_radius_mm: float)
     phi = 0.0
     below, z_on = 0, z_face
     t_end = c.time_budget(math.pi * max_radius_mm**2 / (pitch_mm * speed_mm_s) + 3.0)
-    fz = c.last_fz()
-    caught = False
+    fz, fz_seen = c.last_fz(), None
+    caught = held_back = False
     while b * phi < max_radius_mm:
         rad = max(b * phi, pitch_mm / 4)
         if caught:  # the rim caught the hole's edge: stand and lift (no force loop) until it eases
             z += cfg.edge_catch_lift_mm
+        elif held_back:  # a sideways rise the guard holds back: stand, do not go on into it
+            z += adm.dz_mm(fz, c.period_s, fz_seen)
         else:
             phi += speed_mm_s * c.period_s / math.hypot(rad, b)  # constant path speed
-            z += adm.dz_mm(fz, c.period_s)
+            z += adm.dz_mm(fz, c.period_s, fz_seen)
         now = b * phi
         r = yield p.moved(x_mm=p.x_mm + now * math.cos(phi), y_mm=p.y_mm + now * math.sin(phi), z_mm=z)
-        fz = r.fz_guarded
+        fz, fz_seen = r.fz_guarded, r.fz
         lateral = math.hypot(r.guarded[0], r.guarded[1])
+        held_back = lateral <= cfg.edge_catch_force_n < math.hypot(r.force[0], r.force[1])
         if not caught and lateral > cfg.edge_catch_force_n:
             # pressed on at the path speed the lateral force would rise at speed x stiffness (past
             # the budget): stop the path, lift off the edge, and go on once it has eased

@@ -47,7 +47,7 @@ def straighten(m: Episode, force_control: bool, to_deg: tuple[float, float] | No
     r = m.peg.radius_mm
     z = p.z_mm
     adm = m.admittance(cfg.contact_force_n, 5.0)
-    fz = c.last_fz()
+    fz, fz_seen = c.last_fz(), None
 
     def rel_sin(n: np.ndarray) -> float:
         return math.sin(math.acos(max(-1.0, min(1.0, float(n @ n1)))))
@@ -64,9 +64,9 @@ def straighten(m: Episode, force_control: bool, to_deg: tuple[float, float] | No
         az = math.degrees(math.atan2(n[1], n[0])) % 360.0 if tilt > 1e-9 else az1
         if force_control:
             z += r * (rel_sin(n) - rel_sin(prev_n))
-            z += adm.dz_mm(fz, c.period_s)
+            z += adm.dz_mm(fz, c.period_s, fz_seen)
         rd = yield side.moved(p, z_mm=z, tilt_deg=tilt, azimuth_deg=az)
-        fz = rd.fz_guarded
+        fz, fz_seen = rd.fz_guarded, rd.fz
         if force_control:  # on the edge, a stiff tool yields to its push as in the turn
             side.follow(rd, c.period_s)
         prev_n = n

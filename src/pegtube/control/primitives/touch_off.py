@@ -41,7 +41,7 @@ def touch_off(m: Episode) -> Motion[float]:
             raise Abort(f"touch-off: no surface within {cfg.touch_off_travel_mm:g} mm below the start "
                         f"(z = {p.z_mm:.2f} mm): the peg is not over the tube, or the F/T sensor does "
                         "not see the contact", FaultKind.NO_CONTACT)
-        z += adm.dz_mm(r.fz_guarded, c.period_s)
+        z += adm.dz_mm(r.fz_guarded, c.period_s, r.fz)
         c.check_time(t_end)
     yield from hold_force(m, 0.3)
     surf = c.last.z_mm
