@@ -41,6 +41,18 @@ def test_spike_guard_rejects_one_and_two_reading_spikes_but_passes_real_steps():
     assert np.allclose([g.filter(np.r_[0, 0, v, 0, 0, 0])[2] for v in grad], grad)
 
 
+def test_spike_guard_lets_a_chattering_contact_through_after_three_jumps_in_four_readings():
+    """A stiff contact that chatters (measured in MuJoCo: 24, 3, 26, 32 N with one reading back
+    between the jumps) is real: the third jump within four readings is accepted, not held as a
+    train of spikes. Two spikes two readings apart are still rejected (the test above)."""
+    g = SpikeGuard(jump_n=8.0, hold_cycles=2)
+    out = [g.filter(np.r_[0, 0, v, 0, 0, 0])[2] for v in [2.0, 24.2, 3.3, 26.4, 32.4]]
+    assert out == [2.0, 2.0, 3.3, 3.3, 32.4]
+    g = SpikeGuard(jump_n=8.0, hold_cycles=2)
+    out = [g.filter(np.r_[0, 0, v, 0, 0, 0])[2] for v in [2.0, 24.2, 3.3, 2.9, 26.4, 3.1]]
+    assert max(out) < 4.0  # two jumps in four readings: spikes
+
+
 def test_frozen_detector_counts_identical_fresh_readings_only_when_armed():
     d = FrozenDetector(samples=4)
     w = Wrench((0.1, 0.2, 0.3), (0.0, 0.0, 0.0))

@@ -217,7 +217,10 @@ class SpikeGuard:
     value for up to ``hold_cycles`` cycles. If the readings come back, it was a spike; if they
     stay away, the change is real and is accepted, ``hold_cycles`` late. Forces that change by less
     than ``jump_n`` per cycle pass unchanged, so the force limit sees them without delay. With
-    ``hold_cycles = 2``, spikes of one and two readings are rejected.
+    ``hold_cycles = 2``, spikes of one and two readings are rejected. A jump is also accepted once
+    ``hold_cycles + 1`` of the last ``hold_cycles + 2`` readings jumped: a stiff contact that
+    chatters (26, 3, 26, 32 N: one reading back between the jumps) is not a train of spikes, and
+    holding it back let a loop push on into it (docs/design-notes.md#held-rise).
     """
 
     def __init__(self, jump_n: float, hold_cycles: int = 2) -> None:
@@ -225,12 +228,14 @@ class SpikeGuard:
         self.hold_cycles = hold_cycles
         self._accepted: np.ndarray | None = None
         self._held = 0
+        self._jumps: deque[bool] = deque(maxlen=hold_cycles + 2)
         self.rejected = 0
 
     def reset(self, value: np.ndarray | None = None) -> None:
         """Start over from ``value`` (the tared free-air reading, zeros) or from the next reading."""
         self._accepted = None if value is None else np.asarray(value, float).copy()
         self._held = 0
+        self._jumps.clear()
 
     def filter(self, v: np.ndarray) -> np.ndarray:
         """The guarded value of a reading (force part checked), shape like ``v``."""
@@ -238,10 +243,13 @@ class SpikeGuard:
             if self._held:
                 self.rejected += 1  # the readings came back: what was held was a spike
             self._accepted, self._held = v.copy(), 0
+            self._jumps.append(False)
             return v
         self._held += 1
-        if self._held > self.hold_cycles:  # it persisted: a real change
+        self._jumps.append(True)
+        if self._held > self.hold_cycles or sum(self._jumps) > self.hold_cycles:  # it persisted: real
             self._accepted, self._held = v.copy(), 0
+            self._jumps.clear()
             return v
         return self._accepted.copy()
 
