@@ -262,8 +262,10 @@ def test_an_unstable_force_loop_is_refused_with_the_bound_named(kwargs, needle):
 @pytest.mark.slow
 def test_the_force_loop_bound_is_real_in_the_simulated_cell():
     """Inside the bound (B = 1.5 > 1.2 N s/mm) the rim is held at a steady 5 N; beyond it (B = 0.8,
-    checked with the guard bypassed) the loop rings and the true force more than doubles
-    (measured: 17.4 N against 43.0 N; 39 N already at B = 1.2)."""
+    checked with the guard bypassed) the loop rings in the turn (the force's s.d. 1.6 against
+    4.7 N, measured) and the true force rises (17.4 against 26.2 N; 43.0 N before the flat-face
+    loops stopped pushing on into a rise the spike guard holds back, which now also holds a
+    ringing loop's worst pushes: docs/design-notes.md#held-rise)."""
     from pegtube.control.phase import PHASE_IDS
     from pegtube.control.safety import ForceBudget
     from pegtube.sim import run_episode
@@ -281,7 +283,7 @@ def test_the_force_loop_bound_is_real_in_the_simulated_cell():
         bad_peak, bad_std = episode(0.8)
     finally:
         ForceBudget.check_loops = real  # type: ignore[method-assign]
-    assert ok_peak < 25.0 and bad_peak > 2.0 * ok_peak and bad_std > 2.0 * ok_std
+    assert ok_peak < 25.0 and bad_peak > 1.3 * ok_peak and bad_std > 2.0 * ok_std
 
 
 def test_config_from_a_mapping_names_the_table_and_key():

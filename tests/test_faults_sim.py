@@ -110,8 +110,9 @@ def test_tool_weight_centre_of_mass_and_gauge_offsets_are_identified_in_free_air
     assert g.identifiable
     assert g.mass_kg == pytest.approx(m.body_subtreemass[body], rel=0.02)
     np.testing.assert_allclose(g.offset_force_n, (1.0, -0.5, 2.0), atol=0.05)
-    # the centre of mass sits half the peg length (60 mm) below the sensor site
-    assert g.com_mm == pytest.approx([0.0, 0.0, -30.0], abs=1.0)
+    # the centre of mass sits half the peg length (60 mm) below the sensor site: 30 mm above the
+    # tool point, which the moments are about
+    assert g.com_mm == pytest.approx([0.0, 0.0, 30.0], abs=1.0)
     assert cell.peak_true_force_n < 5.0  # it touched nothing
 
 

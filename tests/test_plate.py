@@ -153,17 +153,32 @@ def test_an_advance_beside_a_tight_hole_backs_off_and_spirals_around_the_fit(mon
 
 def test_a_peg_jammed_in_a_tight_bore_is_backed_out_slowly(monkeypatch):
     """NIST's 4 mm peg (0.056 mm clearance) straightened to a wrong 0.75 deg tube tilt jams 9 mm
-    deep. Pulled out at the free-move speed it broke loose with 50 N at the sensor; inside the bore
-    the retract now backs out at the wall-probe speed and would stop above the jam force."""
+    deep (with the wedge turn held off; with it, the peg turns with the moment and goes in).
+    Pulled out at the free-move speed it broke loose with 50 N at the sensor; inside the bore the
+    retract now backs out at the wall-probe speed and would stop above the jam force."""
+    import pegtube.control.primitives.insert as insert
     import pegtube.control.strategies.depth as depth
     from pegtube.control import InsertionConfig
+    from pegtube.control.primitives.wedge import WedgeTurn
     from pegtube.sim import CellConfig, run_episode
 
     monkeypatch.setattr(depth, "TILT_SIGNAL_MIN_MM", 0.0)  # follow the fitted tilt, as before
     peg, plate = pt.Peg(1.994), pt.Tube.plate(2.05, 23.0)
-    res = run_episode(peg, plate, (-0.3158511500942817, 0.0023266658055258313), tilt_deg=7.5,
-                      seed=1712104667, cell=CellConfig(friction=0.3),
-                      insertion=InsertionConfig(start_uncertainty_mm=3.53, start_sigma_mm=1.0))
+
+    def episode():
+        return run_episode(peg, plate, (-0.3158511500942817, 0.0023266658055258313), tilt_deg=7.5,
+                           seed=1712104667, cell=CellConfig(friction=0.3),
+                           insertion=InsertionConfig(start_uncertainty_mm=3.53, start_sigma_mm=1.0))
+
+    turned = episode()
+    assert turned.success and any("turns about its cap" in line for line in turned.log), turned.outcome
+    class NoTurn(WedgeTurn):  # the turn held off: the first stall is the jam, as it was
+        def __init__(self, axis):
+            super().__init__(axis)
+            self.engaged, self.busy_s = True, float("inf")
+
+    monkeypatch.setattr(insert, "WedgeTurn", NoTurn)
+    res = episode()
     assert res.fault == "jam", res.outcome
     assert res.extra["peak_true_force_n"] < 40.0
     retract = next(p for p in res.phases if p.name == "retract")

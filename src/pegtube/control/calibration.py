@@ -119,7 +119,8 @@ class GravityModel:
     Attributes:
         offset_force_n, offset_torque_nm: gauge offsets in the sensor frame, shape (3,).
         mass_kg: mass below the sensor.
-        com_mm: its centre of mass in the sensor frame [mm], shape (3,).
+        com_mm: its centre of mass in the tool frame, from the point the moments are about (the
+            tool point, :class:`pegtube.control.Wrench`) [mm], shape (3,).
         identifiable: whether the poses spanned enough orientations to separate the weight from
             the offsets (the prediction is right near the poses used either way).
         rms_n: fit residual of the forces [N].

@@ -117,8 +117,8 @@ def insert(m: Episode) -> Motion[None]:
         if (len(hist) == window and hist[-1] - hist[0] < 0.05
                 and f_ax > 0.5 * cfg.insert_force_n and s_meas < s_target - 0.05):
             if wedge.engaged:
-                turned = (f" after turning {wedge.turned_deg:.2f} deg with the moment" if wedge.turned_deg
-                          else "")
+                turned = (f" after turning {wedge.turned_deg:.2f} deg with the moment"
+                          if wedge.turned_deg >= 0.005 else "")
                 raise Abort(f"jammed during insertion at {s_meas:.3f} mm in: no progress for "
                             f"{cfg.jam_time_s:g} s while pushing with {f_ax:.1f} N{turned}", FaultKind.JAM)
             wedge.engage()
