@@ -158,6 +158,22 @@ class _Echo:
         return self.pose
 
 
+def test_the_robot_shown_as_its_peg_gives_the_moment_about_the_peg_s_cap():
+    """An upward 10 N push through the tool point, which is 1 mm on the cap's -x side (the cap
+    held 1 mm along +x): about the cap it turns the peg about +y, 10 N x 1 mm = 0.01 N m (the
+    right-hand rule), and the force is unchanged. A wrong sign of the shift would read -y."""
+    from pegtube.control.grasp import GraspCorrected, GraspEstimate
+    from pegtube.control.robot import Wrench
+
+    class Pushed(_Echo):
+        def read_wrench(self, filtered=True):
+            return Wrench((0.0, 0.0, 10.0), (0.0, 0.0, 0.0))
+
+    w = GraspCorrected(Pushed(), GraspEstimate((1.0, 0.0), 0.0, 0.0)).read_wrench()
+    np.testing.assert_allclose(w.torque_nm, (0.0, 0.01, 0.0), atol=1e-12)
+    assert w.force_n == (0.0, 0.0, 10.0)
+
+
 @pytest.mark.parametrize("target", [ToolPose(1.0, -2.0, 3.0, 0.0, 0.0), ToolPose(1.0, -2.0, 3.0, 7.5, 200.0),
                                     ToolPose(-4.0, 0.5, 1.0, 15.0, 35.0)])
 def test_the_robot_shown_as_its_peg_goes_where_the_peg_is_told(target):

@@ -24,6 +24,7 @@ from pegtube.control.primitives.advance import advance
 from pegtube.control.primitives.descend import guarded_descent
 from pegtube.control.primitives.drop import drop_count, dropped
 from pegtube.control.primitives.insert import insert
+from pegtube.control.primitives.retract import _back_out
 from pegtube.control.primitives.rotate import rotate_record
 from pegtube.control.primitives.sideways import (
     YIELD_FROM_N,
@@ -33,7 +34,13 @@ from pegtube.control.primitives.sideways import (
     yield_sideways,
 )
 from pegtube.control.primitives.walls import verify_walls
-from pegtube.control.primitives.wedge import WEDGE_FROM_NM, WEDGE_MAX_DEG, WEDGE_MAX_S, WedgeTurn
+from pegtube.control.primitives.wedge import (
+    WEDGE_FROM_NM,
+    WEDGE_MAX_DEG,
+    WEDGE_MAX_S,
+    WEDGE_WINDOW_S,
+    WedgeTurn,
+)
 from pegtube.control.reading import Reading
 from pegtube.control.robot import tool_axis
 
@@ -397,6 +404,59 @@ def test_a_wedged_peg_turns_about_its_cap_with_the_moment_and_goes_in(sign):
     x, y, z = caps[-1]
     drift_deg = math.degrees(math.atan2(math.hypot(x, y), -6.0 - z))
     assert drift_deg == pytest.approx(_angle_deg(axes[-1], up), abs=0.05)
+
+
+def test_a_moment_that_crosses_the_dead_band_now_and_then_holds_the_jam_off_no_longer_than_its_window():
+    """Stuck 6 mm in, pressing, with a moment just above the dead band one reading in twenty (a
+    flickering contact): each turning cycle starts the stall window again, but the turn stops
+    WEDGE_WINDOW_S after the stall, and then it is a jam (it took 41 s before the window)."""
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    m.state.measured_surface_z_mm = 0.0
+    cycles = []
+
+    def world(k, t):
+        cycles.append(k)
+        if t.z_mm < -6.0:
+            flick = (0.08, 0.0, 0.0) if k % 20 == 0 else (0.0, 0.0, 0.0)
+            return reading(t.moved(z_mm=-6.0), fz=CFG.insert_force_n, moment=flick)
+        return reading(t, fz=1.0)
+
+    with pytest.raises(Abort, match="no progress"):
+        drive(m, insert(m), world)
+    period = m.cycle.period_s
+    stuck_at = 6.0 / CFG.insert_speed_mm_s / period
+    assert len(cycles) <= stuck_at + (WEDGE_WINDOW_S + 3 * CFG.jam_time_s) / period + 5
+
+
+def test_after_a_turned_insertion_the_retract_backs_out_along_the_turned_axis():
+    """A jam after the wedge turn (a couple the wrong way, 1.5 deg): the retract pulls the peg out
+    of the bore along the axis it now has, not the one it went in on (1.5 deg off would drag its
+    side 0.3 mm sideways at 12 mm deep, five clearances of the NIST 4 mm peg)."""
+    m = episode(start=(0.0, 0.0, 0.0, 0.0, 0.0))
+    m.state.measured_surface_z_mm = m.state.surface_z_mm = 0.0
+    bore = tool_axis(0.6, 77.0)
+
+    def world(k, t):
+        a = tool_axis(t.tilt_deg, t.azimuth_deg)
+        if t.z_mm < -6.0:
+            across = np.cross(a, bore)
+            couple = -24.0 * across / np.linalg.norm(across) * math.radians(_angle_deg(a, bore))
+            return reading(t.moved(z_mm=-6.0), fz=CFG.insert_force_n, moment=tuple(couple))
+        return reading(t, fz=1.0)
+
+    with pytest.raises(Abort, match="after turning"):
+        drive(m, insert(m), world)
+    turned = tool_axis(*m.state.insert_axis_deg)
+    assert _angle_deg(turned, np.array([0.0, 0.0, 1.0])) == pytest.approx(WEDGE_MAX_DEG, abs=0.05)
+    m.cycle.cmd = m.cycle.last = m.cycle.cmd.moved(z_mm=-6.0)
+    back = _back_out(m)
+    first = next(back)
+    poses = [first]
+    for _ in range(30):
+        poses.append(back.send(poses[-1]))
+    start = np.array([m.cycle.cmd.x_mm, m.cycle.cmd.y_mm, m.cycle.cmd.z_mm])
+    way = np.array([poses[-1].x_mm, poses[-1].y_mm, poses[-1].z_mm]) - start
+    assert _angle_deg(way, turned) < 1e-6
 
 
 def test_an_insertion_that_goes_in_never_turns():

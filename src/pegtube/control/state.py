@@ -112,6 +112,9 @@ class EpisodeState:
             strategy searching on a pattern around the start sets it) [mm].
         entered_hole: the last rotation ended with the peg in the hole.
         last_touch_z_mm: the height of the last descent's contact [mm].
+        insert_axis_deg: the (tilt, azimuth) the last insertion's axis turned to with the moment
+            of a wedge (:mod:`pegtube.control.primitives.wedge`), None if it did not turn: the
+            retract backs out along it [deg].
     """
 
     surface_z_mm: float | None = None
@@ -120,3 +123,4 @@ class EpisodeState:
     search_radius_mm: float | None = None
     entered_hole: bool = False
     last_touch_z_mm: float | None = None
+    insert_axis_deg: tuple[float, float] | None = None

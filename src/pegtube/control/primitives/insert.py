@@ -80,6 +80,7 @@ def insert(m: Episode) -> Motion[None]:
     wedge = WedgeTurn(axis)
     path = start.copy()  # once the wedge turn is engaged: where the push along its axis has come
     tilt_deg, azimuth_deg = st.tube_axis_deg
+    st.insert_axis_deg = None
     while True:
         s_was = s
         s = min(s_target, s - adm.dz_mm(f_ax, c.period_s))
@@ -112,7 +113,7 @@ def insert(m: Episode) -> Motion[None]:
             if n > max_yield:
                 yielded *= max_yield / n
         if wedge.follow(np.asarray(r.guarded[3:], dtype=float), c.period_s):
-            tilt_deg, azimuth_deg = tool_from_axis(wedge.axis)
+            tilt_deg, azimuth_deg = st.insert_axis_deg = tool_from_axis(wedge.axis)
             hist.clear()  # the stall window starts again once the turn stops
         if (len(hist) == window and hist[-1] - hist[0] < 0.05
                 and f_ax > 0.5 * cfg.insert_force_n and s_meas < s_target - 0.05):
@@ -141,7 +142,8 @@ def insert(m: Episode) -> Motion[None]:
     depth = surf_ref - c.last.z_mm
     m.evidence.depth_below_surface_mm = depth
     m.evidence.depth_reference = "measured" if st.measured_surface_z_mm is not None else "given"
-    turned = f", the axis turned {wedge.turned_deg:.2f} deg with the moment" if wedge.engaged else ""
+    turned = (f", the axis turned {wedge.turned_deg:.2f} deg with the moment" if wedge.turned_deg >= 0.005
+              else "")
     c.log(f"inserted to z = {c.last.z_mm:.3f} mm, {depth:.3f} mm below the {m.evidence.depth_reference} "
           f"surface{turned}")
     if found is not None:

@@ -43,7 +43,7 @@ def _back_out(m: Episode) -> Generator[ToolPose, ToolPose, None]:
     top = max(p.z_mm, surf + cfg.approach_height_mm + 5.0)
     # in the hole, back out along its axis; above the face, straight up
     in_bore = p.z_mm < surf - 0.3  # the cap clearly below the face (not pressed onto it)
-    axis = tool_axis(*st.tube_axis_deg) if in_bore else np.array([0.0, 0.0, 1.0])
+    axis = tool_axis(*(st.insert_axis_deg or st.tube_axis_deg)) if in_bore else np.array([0.0, 0.0, 1.0])
     dist = (top - p.z_mm) / axis[2]
     slow = min(dist, (surf + 0.5 - p.z_mm) / axis[2]) if in_bore else 0.0
     start = np.array([p.x_mm, p.y_mm, p.z_mm])

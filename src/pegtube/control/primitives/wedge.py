@@ -22,12 +22,16 @@ import numpy as np
 #: with 16 N along the axis read 0.25 N m
 WEDGE_FROM_NM = 0.05
 #: the turn's rate per N m above the dead band [deg/s/(N m)], its limit [deg/s], the most it
-#: turns in all [deg] (a crooked grasp's tilt left after its calibration is within 0.6 deg) and
-#: the longest it may hold the jam check off, summed over the insertion [s]
+#: turns in all [deg] (a crooked grasp's tilt left after its calibration is within 0.6 deg), the
+#: most it turns for, summed over its turning cycles [s], and how long after the stall it may
+#: turn at all [s]: each turning cycle starts the stall window again, so a moment that crosses
+#: the dead band now and then would otherwise hold the jam off for 40 s (the longest insertion
+#: of every stored campaign took 3.2 s in all)
 WEDGE_DEG_S_PER_NM = 8.0
 WEDGE_MAX_DEG_S = 2.0
 WEDGE_MAX_DEG = 1.5
 WEDGE_MAX_S = 2.0
+WEDGE_WINDOW_S = 3.5
 #: a cycle that turns the axis less than this does not count as turning [deg]
 _TURNING_DEG = 1e-4
 
@@ -44,6 +48,7 @@ class WedgeTurn:
         self.axis = self.axis0.copy()
         self.engaged = False
         self.busy_s = 0.0
+        self.since_s = 0.0
 
     @property
     def turned_deg(self) -> float:
@@ -58,9 +63,13 @@ class WedgeTurn:
         """Turn the axis after one reading's moment about the cap; whether it turned.
 
         Nothing turns before :meth:`engage`, on a moment that is not finite, below the dead band,
-        beyond :data:`WEDGE_MAX_DEG` or after :data:`WEDGE_MAX_S` of turning.
+        beyond :data:`WEDGE_MAX_DEG`, after :data:`WEDGE_MAX_S` of turning or later than
+        :data:`WEDGE_WINDOW_S` after the stall.
         """
-        if not self.engaged or self.busy_s >= WEDGE_MAX_S:
+        if not self.engaged:
+            return False
+        self.since_s += period_s
+        if self.busy_s >= WEDGE_MAX_S or self.since_s > WEDGE_WINDOW_S:
             return False
         m = np.asarray(moment_nm, dtype=float)
         if not np.isfinite(m).all():
