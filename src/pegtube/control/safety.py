@@ -217,7 +217,8 @@ class SpikeGuard:
     value for up to ``hold_cycles`` cycles. If the readings come back, it was a spike; if they
     stay away, the change is real and is accepted, ``hold_cycles`` late. Forces that change by less
     than ``jump_n`` per cycle pass unchanged, so the force limit sees them without delay. With
-    ``hold_cycles = 2``, spikes of one and two readings are rejected. A jump is also accepted once
+    ``hold_cycles = 2``, spikes of one and two readings are rejected, unless they come close
+    together: a jump is also accepted once
     ``hold_cycles + 1`` of the last ``hold_cycles + 2`` readings jumped: a stiff contact that
     chatters (26, 3, 26, 32 N: one reading back between the jumps) is not a train of spikes, and
     holding it back let a loop push on into it (docs/design-notes.md#held-rise).
