@@ -173,8 +173,8 @@ def test_a_peg_jammed_in_a_tight_bore_is_backed_out_slowly(monkeypatch):
     turned = episode()
     assert turned.success and any("turns about its cap" in line for line in turned.log), turned.outcome
     class NoTurn(WedgeTurn):  # the turn held off: the first stall is the jam, as it was
-        def __init__(self, axis):
-            super().__init__(axis)
+        def __init__(self, axis, *noise):
+            super().__init__(axis, *noise)
             self.engaged, self.busy_s = True, float("inf")
 
     monkeypatch.setattr(insert, "WedgeTurn", NoTurn)

@@ -38,6 +38,7 @@ from pegtube.control.primitives.wedge import (
     WEDGE_FROM_NM,
     WEDGE_MAX_DEG,
     WEDGE_MAX_S,
+    WEDGE_NOISE_SIGMAS,
     WEDGE_WINDOW_S,
     WedgeTurn,
 )
@@ -457,6 +458,21 @@ def test_after_a_turned_insertion_the_retract_backs_out_along_the_turned_axis():
     start = np.array([m.cycle.cmd.x_mm, m.cycle.cmd.y_mm, m.cycle.cmd.z_mm])
     way = np.array([poses[-1].x_mm, poses[-1].y_mm, poses[-1].z_mm]) - start
     assert _angle_deg(way, turned) < 1e-6
+
+
+def test_the_wedge_turn_s_dead_band_grows_with_the_moment_noise_of_the_tare():
+    """A link whose moments are noisy (a tare spread of 0.05 N m about x and y, 1 sigma): a
+    0.25 N m moment is within four of its sigmas and turns nothing; on a quiet link it turns the
+    peg; a tare whose noise is not a number turns nothing at all."""
+    up = np.array([0.0, 0.0, 1.0])
+    quiet, noisy, broken = WedgeTurn(up), WedgeTurn(up, (0.05, 0.05)), WedgeTurn(up, (math.nan, 0.0))
+    assert noisy.dead_band_nm == pytest.approx(WEDGE_NOISE_SIGMAS * math.hypot(0.05, 0.05))
+    for w in (quiet, noisy, broken):
+        w.engage()
+    moment = np.array([0.25, 0.0, 0.0])
+    assert quiet.follow(moment, 0.012)
+    assert not noisy.follow(moment, 0.012) and not broken.follow(moment, 0.012)
+    assert noisy.follow(np.array([0.35, 0.0, 0.0]), 0.012)  # a wedge's couple above the noise still turns
 
 
 def test_an_insertion_that_goes_in_never_turns():

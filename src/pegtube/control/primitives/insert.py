@@ -77,7 +77,8 @@ def insert(m: Episode) -> Motion[None]:
     cone_mm = m.peg.chamfer_height_mm + 0.5
     max_yield = m.peg.chamfer_mm + m.tube.inner_radius_mm - m.peg.radius_mm
     yielded = np.zeros(3)
-    wedge = WedgeTurn(axis)
+    noise = c.tare.noise[3:5] if c.tare is not None else (0.0, 0.0)
+    wedge = WedgeTurn(axis, (float(noise[0]), float(noise[1])))
     path = start.copy()  # once the wedge turn is engaged: where the push along its axis has come
     tilt_deg, azimuth_deg = st.tube_axis_deg
     st.insert_axis_deg = None

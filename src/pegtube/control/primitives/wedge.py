@@ -21,6 +21,9 @@ import numpy as np
 #: slide (the wall's friction at the cap) stays below it; a wedge of the NIST 8 mm peg 10 mm in
 #: with 16 N along the axis read 0.25 N m
 WEDGE_FROM_NM = 0.05
+#: on a link whose moments are noisy, the dead band is this many times the free-air tare's
+#: moment noise across the axis (raw, 1 sigma), if that is more: noise alone must not turn the peg
+WEDGE_NOISE_SIGMAS = 4.0
 #: the turn's rate per N m above the dead band [deg/s/(N m)], its limit [deg/s], the most it
 #: turns in all [deg] (a crooked grasp's tilt left after its calibration is within 0.6 deg), the
 #: most it turns for, summed over its turning cycles [s], and how long after the stall it may
@@ -41,9 +44,16 @@ class WedgeTurn:
 
     Args:
         axis: the insertion's axis (unit, up the peg).
+        moment_noise_nm: the free-air tare's 1-sigma noise of the moments about x and y [N m],
+            which sets the dead band with :data:`WEDGE_NOISE_SIGMAS` (at least
+            :data:`WEDGE_FROM_NM`).
     """
 
-    def __init__(self, axis: np.ndarray) -> None:
+    def __init__(self, axis: np.ndarray, moment_noise_nm: tuple[float, float] = (0.0, 0.0)) -> None:
+        noise = math.hypot(*moment_noise_nm)
+        # a noise that is not finite leaves no dead band that is safe: nothing turns
+        band = WEDGE_NOISE_SIGMAS * noise if math.isfinite(noise) else math.inf
+        self.dead_band_nm = max(WEDGE_FROM_NM, band)
         self.axis0 = np.asarray(axis, dtype=float)
         self.axis = self.axis0.copy()
         self.engaged = False
@@ -76,9 +86,9 @@ class WedgeTurn:
             return False
         across = m - self.axis * float(m @ self.axis)
         n = float(np.linalg.norm(across))
-        if n <= WEDGE_FROM_NM:
+        if n <= self.dead_band_nm:
             return False
-        rate_deg_s = min(WEDGE_MAX_DEG_S, WEDGE_DEG_S_PER_NM * (n - WEDGE_FROM_NM))
+        rate_deg_s = min(WEDGE_MAX_DEG_S, WEDGE_DEG_S_PER_NM * (n - self.dead_band_nm))
         w = across / n * math.radians(rate_deg_s) * period_s  # the rotation vector of the cycle
         turned = self.axis + np.cross(w, self.axis)
         turned /= np.linalg.norm(turned)
