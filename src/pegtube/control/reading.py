@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +55,11 @@ class Reading:
         short low: a real rise after it would read as a lasting low (a fake drop over the hole).
         """
         return max(self.fz, self.fz_guarded)
+
+    def sideways_n(self, guarded: bool = False) -> float:
+        """The force across the base frame's z [N]."""
+        v = self.guarded if guarded else self.force
+        return math.hypot(float(v[0]), float(v[1]))
 
     def along(self, u: np.ndarray, guarded: bool = False) -> float:
         """Force component along the unit vector ``u`` [N]."""

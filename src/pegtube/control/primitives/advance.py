@@ -84,8 +84,8 @@ def advance(m: Episode, direction_deg: float, distance_mm: float | None = None,
         z += adm.dz_mm(fz, c.period_s, fz_seen)
         r = yield p.moved(x_mm=x, y_mm=y, z_mm=z)
         fz, fz_seen = r.fz_guarded, r.fz
-        lateral = math.hypot(r.guarded[0], r.guarded[1])
-        held_back = lateral <= cfg.edge_catch_force_n < math.hypot(r.force[0], r.force[1])
+        lateral = r.sideways_n(guarded=True)
+        held_back = lateral <= cfg.edge_catch_force_n < r.sideways_n()
         # an edge ahead pushes back against the slide; a push mostly along it comes from a wall
         # behind (the cap already in the bore's mouth): backing off would press into that wall
         # (docs/design-notes.md#stiff-yield)

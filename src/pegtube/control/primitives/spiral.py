@@ -48,8 +48,8 @@ def spiral(m: Episode, pitch_mm: float, speed_mm_s: float, max_radius_mm: float)
         now = b * phi
         r = yield p.moved(x_mm=p.x_mm + now * math.cos(phi), y_mm=p.y_mm + now * math.sin(phi), z_mm=z)
         fz, fz_seen = r.fz_guarded, r.fz
-        lateral = math.hypot(r.guarded[0], r.guarded[1])
-        held_back = lateral <= cfg.edge_catch_force_n < math.hypot(r.force[0], r.force[1])
+        lateral = r.sideways_n(guarded=True)
+        held_back = lateral <= cfg.edge_catch_force_n < r.sideways_n()
         if not caught and lateral > cfg.edge_catch_force_n:
             # pressed on at the path speed the lateral force would rise at speed x stiffness (past
             # the budget): stop the path, lift off the edge, and go on once it has eased

@@ -39,6 +39,11 @@ WEDGE_WINDOW_S = 3.5
 _TURNING_DEG = 1e-4
 
 
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle between two unit vectors [deg]."""
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(a @ b)))))
+
+
 class WedgeTurn:
     """The axis of an insertion, turned about the cap with the moment once it is engaged.
 
@@ -63,7 +68,7 @@ class WedgeTurn:
     @property
     def turned_deg(self) -> float:
         """How far the axis has turned from the insertion's [deg]."""
-        return math.degrees(math.acos(max(-1.0, min(1.0, float(self.axis @ self.axis0)))))
+        return _angle_deg(self.axis, self.axis0)
 
     def engage(self) -> None:
         """Start following the moment (the insertion has stalled)."""
@@ -92,9 +97,9 @@ class WedgeTurn:
         w = across / n * math.radians(rate_deg_s) * period_s  # the rotation vector of the cycle
         turned = self.axis + np.cross(w, self.axis)
         turned /= np.linalg.norm(turned)
-        if math.degrees(math.acos(max(-1.0, min(1.0, float(turned @ self.axis0))))) > WEDGE_MAX_DEG:
+        if _angle_deg(turned, self.axis0) > WEDGE_MAX_DEG:
             return False
-        moved = math.degrees(math.acos(max(-1.0, min(1.0, float(turned @ self.axis))))) > _TURNING_DEG
+        moved = _angle_deg(turned, self.axis) > _TURNING_DEG
         self.axis = turned
         self.busy_s += period_s
         return moved
